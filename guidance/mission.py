@@ -1,0 +1,146 @@
+"""The in-process closed loop: world, camera, tracker and planner, without MAVLink.
+
+``run_mission(cfg, seed)`` flies one of the paper's runs and returns its metrics (SPEC,
+"Metrics per run"). Time is kept in whole physics ticks so that the camera, the planner and
+the metrics fall on exact multiples of ``sim.physics_dt_s``. At every planning step the order
+is: camera frame (taken with the bank held over the step that just ended), tracker step,
+error sample, and every ``replan_period_s`` a new plan from the tracks predicted to now;
+then the plan's control for the current step is applied until the next tick.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from guidance.config import Config, ConfigError
+from guidance.models.fuel import FuelTable
+from guidance.planner import Belief, make_planner, shift_plan
+from guidance.tracker import Tracker
+from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
+
+LOST_WINDOW_S = 100.0
+
+
+@dataclass
+class MissionResult:
+    """Per-run metrics and, when asked for, the run's history."""
+
+    seed: int
+    energy_wh: float
+    error_m_mean: float
+    error_m_per_target: list
+    observed_pct: list
+    all_observed: bool
+    lost_at_end: bool
+    plans: int
+    plan_ms_mean: float
+    plan_ms_median: float
+    plan_ms_max: float
+    history: dict = field(default_factory=dict, repr=False)
+
+    def metrics(self) -> dict:
+        d = {k: v for k, v in self.__dict__.items() if k != "history"}
+        return d
+
+
+def _ticks(period_s: float, dt_s: float, key: str) -> int:
+    n = period_s / dt_s
+    if abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ConfigError(f"{key}: must be a whole multiple of sim.physics_dt_s ({dt_s}), "
+                          f"got {period_s}")
+    return int(round(n))
+
+
+def run_mission(cfg: Config, seed: int, record: bool = False,
+                record_beliefs: bool = False) -> MissionResult:
+    """Fly one run of ``cfg`` from ``seed``; ``record`` keeps the trajectories."""
+    rng = np.random.default_rng(seed)
+    dt = cfg.sim.physics_dt_s
+    step_ticks = _ticks(cfg.planner.step_s, dt, "planner.step_s")
+    frame_ticks = _ticks(cfg.camera.frame_period_s, dt, "camera.frame_period_s")
+    replan_ticks = _ticks(cfg.planner.replan_period_s, dt, "planner.replan_period_s")
+    n_ticks = int(round(cfg.scenario.duration_s / dt))
+    frames_per_step = max(1, step_ticks // frame_ticks) if step_ticks % frame_ticks == 0 else 1
+
+    scen = make_scenario(cfg, rng)
+    uav, targets = scen.uav, scen.targets.copy()
+    camera = Camera(cfg)
+    tracker = Tracker(cfg, scen.track_means, scen.track_covs, 0.0)
+    planner = make_planner(cfg, frames_per_step=frames_per_step)
+    fuel = FuelTable.paper()
+    replan_steps = replan_ticks // step_ticks
+
+    n_t = len(targets)
+    frames = 0
+    detections = np.zeros(n_t, dtype=int)
+    last_seen_s = np.full(n_t, -np.inf)
+    errors = []
+    energy_j = 0.0
+    plan_s = []
+    controls, plan_tick = None, 0
+    hist = {"t_s": [], "uav": [], "targets": [], "means": [], "detected": [], "footprint": [],
+            "beliefs": []}
+
+    for i in range(n_ticks):
+        t = i * dt
+        if i % frame_ticks == 0:
+            frame, detected = camera.observe(uav, targets, t, rng)
+            tracker.step(t, frame)
+            frames += 1
+            detections += detected
+            last_seen_s[detected] = t
+            if record:
+                hist["detected"].append(detected.copy())
+                hist["footprint"].append(frame.footprint_ne_m)
+        if i % step_ticks == 0:
+            means, _ = tracker.predicted(t)
+            errors.append(np.hypot(*(means[:, :2] - targets[:, :2]).T))
+            if record:
+                hist["t_s"].append(t)
+                hist["uav"].append(uav.as_array())
+                hist["targets"].append(targets.copy())
+                hist["means"].append(means.copy())
+        if i % replan_ticks == 0:
+            means, covs = tracker.predicted(t)
+            belief = Belief(uav.as_array(), means, covs)
+            warm = None if controls is None else shift_plan(controls, replan_steps)
+            if record_beliefs:
+                hist["beliefs"].append((belief, warm))
+            t0 = time.perf_counter()
+            result = planner.plan(belief, warm)
+            plan_s.append(time.perf_counter() - t0)
+            controls, plan_tick = result.controls, i
+        k = (i - plan_tick) // step_ticks
+        accel, bank = controls[min(k, len(controls) - 1)]
+        energy_j += fuel.power_w(uav.speed_m_s, bank) * dt
+        uav = step_uav(uav, accel, bank, dt, cfg)
+        targets = step_targets(targets, dt)
+
+    err = np.array(errors)                               # (n_samples, n_t)
+    per_target = err.mean(axis=0)
+    end_s = n_ticks * dt
+    plan_ms = np.array(plan_s) * 1e3
+    if record:
+        hist = {k: (np.array(v) if k not in ("beliefs",) and v else v) for k, v in hist.items()}
+    return MissionResult(
+        seed=seed,
+        energy_wh=energy_j / 3600.0,
+        error_m_mean=float(per_target.mean()),
+        error_m_per_target=[float(e) for e in per_target],
+        observed_pct=[float(100.0 * d / frames) for d in detections],
+        all_observed=bool(np.all(detections > 0)),
+        lost_at_end=bool(np.any(last_seen_s < end_s - LOST_WINDOW_S)),
+        plans=len(plan_s),
+        plan_ms_mean=float(plan_ms.mean()),
+        plan_ms_median=float(np.median(plan_ms)),
+        plan_ms_max=float(plan_ms.max()),
+        history=hist if (record or record_beliefs) else {},
+    )
+
+
+def heading_deg(rad: float) -> float:
+    return math.degrees(rad) % 360.0

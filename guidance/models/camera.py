@@ -1,0 +1,116 @@
+"""The fixed, body-mounted, downward camera (paper IV-B).
+
+The camera looks along the body z axis (down when wings are level); its image is
+``FOV_w`` wide across the wings and ``FOV_h`` tall along the nose. A ground point is in view
+when the vector from the camera to the point, rotated into the body frame with the UAV's roll,
+pitch and yaw, points below the camera and both of its angles are inside the half-FOVs.
+With the wings level the footprint is the paper's rectangle
+``|along| <= z tan(FOV_h/2), |cross| <= z tan(FOV_w/2)``; a positive (right-wing-down) bank
+swings the belly and so the footprint to the left, the outside of a right turn.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+
+@dataclass(frozen=True)
+class CameraGeometry:
+    """Half-FOV tangents of a pin-hole camera from its focal plane and focal length."""
+
+    tan_half_w: float  # across the wings (image width)
+    tan_half_h: float  # along the nose (image height)
+
+    @classmethod
+    def from_sensor(cls, width_mm: float, height_mm: float, focal_mm: float) -> CameraGeometry:
+        # FOV_w = 2 atan(x_sens / 2 f): tan(FOV_w / 2) = x_sens / 2 f
+        return cls(tan_half_w=width_mm / (2.0 * focal_mm), tan_half_h=height_mm / (2.0 * focal_mm))
+
+    @property
+    def fov_w_deg(self) -> float:
+        return math.degrees(2.0 * math.atan(self.tan_half_w))
+
+    @property
+    def fov_h_deg(self) -> float:
+        return math.degrees(2.0 * math.atan(self.tan_half_h))
+
+
+@njit(cache=True)
+def in_fov(d_north_m, d_east_m, d_down_m, roll_rad, pitch_rad, yaw_rad, tan_half_w, tan_half_h):
+    """Exact projective visibility of a point ``d`` (NED, camera to point) from the body camera.
+
+    Body vector ``b = Rx(roll) Ry(pitch) Rz(yaw) d`` (NED to body, aerospace 3-2-1).
+    Visible iff ``b_z > 0`` (below the camera), ``|b_x| <= b_z tan(FOV_h/2)`` and
+    ``|b_y| <= b_z tan(FOV_w/2)``.
+    """
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    x1 = cy * d_north_m + sy * d_east_m          # along the heading
+    y1 = -sy * d_north_m + cy * d_east_m         # across, to the right
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    x2 = cp * x1 - sp * d_down_m                 # pitch about body y
+    z2 = sp * x1 + cp * d_down_m
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    yb = cr * y1 + sr * z2                       # roll about body x
+    zb = -sr * y1 + cr * z2
+    if zb <= 0.0:
+        return False
+    return abs(x2) <= zb * tan_half_h and abs(yb) <= zb * tan_half_w
+
+
+@njit(cache=True)
+def footprint_corners_ned_m(north_m, east_m, altitude_m, roll_rad, yaw_rad,
+                            tan_half_w, tan_half_h):
+    """Ground footprint (4, 2) of the camera at pitch 0, corners in order (a convex quad).
+
+    The frustum's four edge rays ``(+-tan_h, +-tan_w, 1)`` in the body frame are rotated to
+    NED and cut with the ground plane. Order: front-right, front-left, back-left, back-right.
+    Rays that do not reach the ground (bank past 90 deg minus half the FOV) make no footprint;
+    the caller's bank limit keeps them out of reach.
+    """
+    out = np.empty((4, 2))
+    sx = (1.0, 1.0, -1.0, -1.0)
+    sw = (1.0, -1.0, -1.0, 1.0)
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    for i in range(4):
+        bx = sx[i] * tan_half_h
+        by = sw[i] * tan_half_w
+        # body to level frame (inverse roll): y1 = cr by - sr bz, z1 = sr by + cr bz, bz = 1
+        y1 = cr * by - sr
+        z1 = sr * by + cr
+        scale = altitude_m / z1
+        along = bx * scale
+        cross = y1 * scale
+        out[i, 0] = north_m + cy * along - sy * cross
+        out[i, 1] = east_m + sy * along + cy * cross
+    return out
+
+
+@njit(cache=True)
+def points_in_quad(points_ne_m, corners_ne_m):
+    """Inside test (n,) of ground points (n, 2) against a convex quad (4, 2), either winding."""
+    n = points_ne_m.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    # orientation of the polygon from its signed area
+    area = 0.0
+    for i in range(4):
+        j = (i + 1) % 4
+        area += corners_ne_m[i, 0] * corners_ne_m[j, 1] - corners_ne_m[j, 0] * corners_ne_m[i, 1]
+    sign = 1.0 if area > 0.0 else -1.0
+    for k in range(n):
+        px, py = points_ne_m[k, 0], points_ne_m[k, 1]
+        inside = True
+        for i in range(4):
+            j = (i + 1) % 4
+            ex = corners_ne_m[j, 0] - corners_ne_m[i, 0]
+            ey = corners_ne_m[j, 1] - corners_ne_m[i, 1]
+            cross = ex * (py - corners_ne_m[i, 1]) - ey * (px - corners_ne_m[i, 0])
+            if sign * cross < -1e-9:
+                inside = False
+                break
+        out[k] = inside
+    return out

@@ -1,0 +1,55 @@
+"""UAV kinematics (paper IV-A) and the constant-velocity target model (paper eq. 2)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+GRAVITY_M_S2 = 9.80665
+
+
+@njit(cache=True, fastmath=False)
+def uav_step(north_m, east_m, speed_m_s, heading_rad, accel_m_s2, bank_rad, dt_s,
+             min_speed_m_s, max_speed_m_s):
+    """One explicit-Euler step of the paper's kinematics (old values on the right).
+
+    p' = p + V dt cos(theta),  q' = q + V dt sin(theta),
+    theta' = theta + g dt tan(phi) / V,  V' = clip(V + a dt, Vmin, Vmax).
+
+    Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
+    """
+    n1 = north_m + speed_m_s * dt_s * math.cos(heading_rad)   # p += V T cos(theta)
+    e1 = east_m + speed_m_s * dt_s * math.sin(heading_rad)    # q += V T sin(theta)
+    h1 = heading_rad + GRAVITY_M_S2 * dt_s * math.tan(bank_rad) / speed_m_s
+    v1 = speed_m_s + accel_m_s2 * dt_s                        # V += a T, clipped
+    if v1 < min_speed_m_s:
+        v1 = min_speed_m_s
+    elif v1 > max_speed_m_s:
+        v1 = max_speed_m_s
+    return n1, e1, v1, h1
+
+
+def cv_transition(dt_s: float) -> np.ndarray:
+    """Constant-velocity transition F (4, 4) for the state [x, y, vx, vy]."""
+    f = np.eye(4)
+    f[0, 2] = f[1, 3] = dt_s
+    return f
+
+
+def cv_process_noise(dt_s: float, accel_var_m2_s4: float) -> np.ndarray:
+    """Discrete white-noise acceleration Q (4, 4) for [x, y, vx, vy].
+
+    Same matrix as filterpy's ``Q_discrete_white_noise(dim=2, dt, var, block_size=2,
+    order_by_dim=False)``: per axis ``var * [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]``.
+    """
+    q = np.zeros((4, 4))
+    q_pp = accel_var_m2_s4 * dt_s**4 / 4.0
+    q_pv = accel_var_m2_s4 * dt_s**3 / 2.0
+    q_vv = accel_var_m2_s4 * dt_s**2
+    for i in range(2):
+        q[i, i] = q_pp
+        q[i, i + 2] = q[i + 2, i] = q_pv
+        q[i + 2, i + 2] = q_vv
+    return q

@@ -1,0 +1,18 @@
+"""NBO planning (paper III-C, V, VI): the cost of equation 6 and the optimisers over it."""
+
+from guidance.config import Config
+from guidance.planner.baseline import SLSQPPlanner
+from guidance.planner.nbo import NBOPlanner
+from guidance.planner.problem import Belief, CostModel, Problem
+from guidance.planner.result import PlanResult, shift_plan
+
+__all__ = ["Belief", "CostModel", "NBOPlanner", "PlanResult", "Problem", "SLSQPPlanner",
+           "make_planner", "shift_plan"]
+
+
+def make_planner(cfg: Config, frames_per_step: int = 1):
+    """The planner that ``cfg.planner.kind`` names, on the cost model of ``cfg``."""
+    model = CostModel.from_config(cfg, frames_per_step=frames_per_step)
+    if cfg.planner.kind == "slsqp":
+        return SLSQPPlanner(model)
+    return NBOPlanner(model)

@@ -1,0 +1,208 @@
+"""The NBO cost of equation 6, evaluated for a batch of control sequences.
+
+For each candidate ``u (H, 2) = [(accel_m_s2, bank_rad)]`` the UAV is flown with the paper's
+kinematics (``guidance.models.uav_step``); every target's nominal belief follows equation 3:
+the mean is propagated without noise (``xi_{k+1} = F xi_k``, the same for all candidates, so
+it is precomputed) and the covariance is predicted (``P- = F P F' + Q``) and updated with the
+information of a nominal measurement when one is expected:
+
+* ``paper`` mode:  ``P+ = P- - K S K'`` if the nominal position is in view, else ``P+ = P-``
+  (equivalent to eq. 3's information form ``[P-^-1 + H' R^-1 H]^-1``);
+* ``robust`` mode: ``P+ = P- - p_vis K S K'``, ``p_vis`` the probability that the target is
+  in view under the nominal position marginal ``N(xi_pos, P-_pos)``, computed on fixed
+  points mapped through the Cholesky factor of ``P-_pos``.
+
+The observation at step ``k+1`` is taken at the pose reached at the end of step ``k``: its
+position and heading, with the bank ``phi_k`` held over that step (the camera frame is taken
+before the next command starts). With ``frames_per_step`` > 1 identical looks the update uses
+``R / frames_per_step`` (n looks of the same information).
+
+Cost: ``J = lambda1 sum_k sum_i Tr P+(k+1, i) + lambda2 B + gamma D Tr P(q)`` with
+``B = (1/H) sum_k P(V_k, |phi_k|)`` the mean power over the horizon in W (the only place the
+fuel term's unit is chosen), ``q`` the target with the largest terminal trace among those
+whose nominal position is in view at no step (WTP term 0 when all are seen) and ``D`` the
+distance from the terminal UAV position to the nearest wings-level position that sees the
+target's terminal nominal position (the footprint rectangle, terminal heading, centred on the
+target).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from guidance.models.camera import in_fov
+from guidance.models.fuel import power_w
+from guidance.models.kinematics import uav_step
+from guidance.models.measurement import measurement_cov
+
+# indices into the packed scalar parameter vector ``prm`` of ``batch_cost``
+I_STEP_S, I_MIN_V, I_MAX_V, I_ALT, I_TAN_W, I_TAN_H = 0, 1, 2, 3, 4, 5
+I_RANGE_FRAC, I_ANGLE_SIG, I_REFF_B = 6, 7, 8
+I_LAMBDA1, I_LAMBDA2, I_GAMMA, I_ROBUST, I_FRAMES, I_BANKED_RAD = 9, 10, 11, 12, 13, 14
+N_PRM = 15
+
+
+def pvis_unit_points(n_rings: int, per_ring: int) -> np.ndarray:
+    """Fixed quadrature points (n_rings * per_ring, 2) of the 2-D standard normal.
+
+    Ring ``j`` sits at the Rayleigh quantile ``(j + 1/2) / n_rings`` (equal probability per
+    ring), its points equally spaced in angle and each ring rotated by half a spacing from the
+    last; every point carries the same weight. The outermost ring is stored first: if all of
+    its points are in a convex footprint, so is every inner point (the octagon test).
+    """
+    pts = []
+    for j in reversed(range(n_rings)):
+        radius = math.sqrt(-2.0 * math.log(1.0 - (j + 0.5) / n_rings))
+        offset = (j % 2) * math.pi / per_ring
+        for m in range(per_ring):
+            ang = offset + 2.0 * math.pi * m / per_ring
+            pts.append((radius * math.cos(ang), radius * math.sin(ang)))
+    return np.array(pts)
+
+
+@njit(cache=True)
+def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_rad, yaw_rad,
+                  tan_w, tan_h, unit_pts, n_outer, reach_m):
+    """Probability (fixed points) that a target ~ N(mean, C) is in the camera's view.
+
+    ``unit_pts`` (m, 2) from ``pvis_unit_points``; ``n_outer`` points of its first ring bound
+    the rest; ``reach_m`` bounds the horizontal distance of any visible ground point.
+    """
+    l11 = math.sqrt(max(c_nn, 1e-12))                # C = L L', L lower triangular
+    l21 = c_ne / l11
+    l22 = math.sqrt(max(c_ee - l21 * l21, 1e-12))
+    r_out = math.sqrt(unit_pts[0, 0] ** 2 + unit_pts[0, 1] ** 2)
+    spread = r_out * math.sqrt(c_nn + c_ee)          # >= radius of the point cloud
+    dn, de = mean_n - uav_n, mean_e - uav_e
+    if math.sqrt(dn * dn + de * de) > reach_m + spread:
+        return 0.0
+    m = unit_pts.shape[0]
+    hits = 0
+    for j in range(m):
+        pn = dn + l11 * unit_pts[j, 0]
+        pe = de + l21 * unit_pts[j, 0] + l22 * unit_pts[j, 1]
+        if in_fov(pn, pe, alt_m, roll_rad, 0.0, yaw_rad, tan_w, tan_h):
+            hits += 1
+        if j == n_outer - 1 and hits == n_outer:
+            return 1.0                               # outer ring all in view: all in view
+    return hits / m
+
+
+@njit(cache=True)
+def visible_reach_m(alt_m, max_bank_rad, tan_w, tan_h):
+    """Largest horizontal distance at which any ground point can be in view (any bank)."""
+    cross = alt_m * math.tan(math.atan(tan_w) + max_bank_rad)
+    slant = math.sqrt(alt_m * alt_m + cross * cross)
+    return math.sqrt(cross * cross + (slant * tan_h) ** 2)
+
+
+@njit(cache=True)
+def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level, fuel_banked,
+               unit_pts, n_outer, reach_m, out_cost, traj_out, trace_out):
+    """Cost (n,) of candidate control sequences ``controls (n, H, 2)``.
+
+    uav0 (4,) = (north_m, east_m, speed_m_s, heading_rad) at plan time;
+    nominal_pos (H + 1, n_t, 2) nominal target positions at steps 0..H;
+    cov0 (n_t, 4, 4) track covariances at plan time; q_mat (4, 4) process noise over one step;
+    prm (N_PRM,) packed scalars (``I_*``); fuel_* Table I arrays;
+    traj_out (n_rec, H + 1, 4) and trace_out (n_rec, H, n_t) are filled for the first
+    ``n_rec`` candidates (pass zero-length arrays for none).
+    """
+    n, horizon = controls.shape[0], controls.shape[1]
+    n_t = cov0.shape[0]
+    dt = prm[I_STEP_S]
+    alt = prm[I_ALT]
+    tan_w, tan_h = prm[I_TAN_W], prm[I_TAN_H]
+    robust = prm[I_ROBUST] > 0.5
+    frames = prm[I_FRAMES]
+    lam1, lam2, gamma = prm[I_LAMBDA1], prm[I_LAMBDA2], prm[I_GAMMA]
+    n_rec = traj_out.shape[0]
+    p = np.empty((n_t, 4, 4))
+    pm = np.empty((4, 4))
+    seen = np.empty(n_t, dtype=np.bool_)
+    for c in range(n):
+        un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
+        if c < n_rec:
+            traj_out[c, 0, 0], traj_out[c, 0, 1] = un, ue
+            traj_out[c, 0, 2], traj_out[c, 0, 3] = uv, uh
+        for t in range(n_t):
+            seen[t] = False
+            for a in range(4):
+                for b in range(4):
+                    p[t, a, b] = cov0[t, a, b]
+        trace_sum = 0.0
+        power_sum = 0.0
+        for k in range(horizon):
+            accel, bank = controls[c, k, 0], controls[c, k, 1]
+            power_sum += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
+                                 prm[I_BANKED_RAD])
+            un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, dt, prm[I_MIN_V],
+                                      prm[I_MAX_V])
+            if c < n_rec:
+                traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
+                traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh
+            for t in range(n_t):
+                # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
+                for a in range(2):
+                    for b in range(2):
+                        pm[a, b] = (p[t, a, b] + dt * (p[t, a, b + 2] + p[t, a + 2, b])
+                                    + dt * dt * p[t, a + 2, b + 2])
+                        pm[a, b + 2] = p[t, a, b + 2] + dt * p[t, a + 2, b + 2]
+                        pm[a + 2, b] = p[t, a + 2, b] + dt * p[t, a + 2, b + 2]
+                        pm[a + 2, b + 2] = p[t, a + 2, b + 2]
+                for a in range(4):
+                    for b in range(4):
+                        pm[a, b] += q_mat[a, b]
+                mn, me = nominal_pos[k + 1, t, 0], nominal_pos[k + 1, t, 1]
+                dn, de = mn - un, me - ue
+                vis = in_fov(dn, de, alt, bank, 0.0, uh, tan_w, tan_h)
+                if vis:
+                    seen[t] = True
+                if robust:
+                    w = pvis_gaussian(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, bank,
+                                      uh, tan_w, tan_h, unit_pts, n_outer, reach_m)
+                else:
+                    w = 1.0 if vis else 0.0
+                if w > 0.0:
+                    r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC],
+                                                       prm[I_ANGLE_SIG], prm[I_REFF_B])
+                    s_nn = pm[0, 0] + r_nn / frames            # S = H P- H' + R / frames
+                    s_ne = pm[0, 1] + r_ne / frames
+                    s_ee = pm[1, 1] + r_ee / frames
+                    det = s_nn * s_ee - s_ne * s_ne
+                    i_nn, i_ne, i_ee = s_ee / det, -s_ne / det, s_nn / det   # S^-1
+                    # P+ = P- - w P- H' S^-1 H P-   (= P- - w K S K')
+                    for a in range(4):
+                        g0 = pm[a, 0] * i_nn + pm[a, 1] * i_ne
+                        g1 = pm[a, 0] * i_ne + pm[a, 1] * i_ee
+                        for b in range(4):
+                            p[t, a, b] = pm[a, b] - w * (g0 * pm[0, b] + g1 * pm[1, b])
+                else:
+                    for a in range(4):
+                        for b in range(4):
+                            p[t, a, b] = pm[a, b]
+                tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                trace_sum += tr
+                if c < n_rec:
+                    trace_out[c, k, t] = tr
+        # weighted trace penalty on the worst never-seen target
+        wtp = 0.0
+        worst = -1.0
+        q_idx = -1
+        for t in range(n_t):
+            if not seen[t]:
+                tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                if tr > worst:
+                    worst, q_idx = tr, t
+        if q_idx >= 0:
+            dn = nominal_pos[horizon, q_idx, 0] - un
+            de = nominal_pos[horizon, q_idx, 1] - ue
+            ch, sh = math.cos(uh), math.sin(uh)
+            along = abs(ch * dn + sh * de) - alt * tan_h
+            cross = abs(-sh * dn + ch * de) - alt * tan_w
+            dist = math.sqrt(max(along, 0.0) ** 2 + max(cross, 0.0) ** 2)   # MDO, D
+            wtp = gamma * dist * worst
+        out_cost[c] = lam1 * trace_sum + lam2 * power_sum / horizon + wtp

@@ -1,0 +1,148 @@
+"""One planning problem: the belief at plan time, packed for the batched cost kernel."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from guidance.config import Config
+from guidance.models.camera import CameraGeometry
+from guidance.models.fuel import FuelTable
+from guidance.models.kinematics import cv_process_noise
+from guidance.planner import cost as K
+
+
+@dataclass(frozen=True)
+class Belief:
+    """What the planner knows at plan time.
+
+    uav (4,) = (north_m, east_m, speed_m_s, heading_rad); track_means (n_t, 4) = [x, y, vx, vy]
+    in local NED; track_covs (n_t, 4, 4).
+    """
+
+    uav: np.ndarray
+    track_means: np.ndarray
+    track_covs: np.ndarray
+
+    def __post_init__(self):
+        uav = np.asarray(self.uav, dtype=float)
+        means = np.asarray(self.track_means, dtype=float)
+        covs = np.asarray(self.track_covs, dtype=float)
+        if uav.shape != (4,):
+            raise ValueError(f"belief.uav: expected shape (4,), got {uav.shape}")
+        if means.ndim != 2 or means.shape[1] != 4 or means.shape[0] < 1:
+            raise ValueError(f"belief.track_means: expected shape (n, 4), got {means.shape}")
+        if covs.shape != (means.shape[0], 4, 4):
+            raise ValueError(f"belief.track_covs: expected shape {(means.shape[0], 4, 4)}, "
+                             f"got {covs.shape}")
+        if not (np.all(np.isfinite(uav)) and np.all(np.isfinite(means))
+                and np.all(np.isfinite(covs))):
+            raise ValueError("belief: values must be finite")
+        object.__setattr__(self, "uav", uav)
+        object.__setattr__(self, "track_means", means)
+        object.__setattr__(self, "track_covs", covs)
+
+
+@dataclass
+class CostModel:
+    """Everything in equation 6 that does not depend on the belief, built once per config."""
+
+    horizon: int
+    step_s: float
+    max_accel: float
+    max_bank: float
+    prm: np.ndarray
+    q_mat: np.ndarray
+    fuel: FuelTable
+    unit_pts: np.ndarray
+    n_outer: int
+    reach_m: float
+    footprint_half_m: tuple = field(default=(0.0, 0.0))  # (along, cross) wings level
+
+    @classmethod
+    def from_config(cls, cfg: Config, frames_per_step: int = 1) -> CostModel:
+        pl, cam = cfg.planner, cfg.camera
+        geo = CameraGeometry.from_sensor(cam.sensor_width_mm, cam.sensor_height_mm,
+                                         cam.focal_length_mm)
+        fuel = FuelTable.paper()
+        alt = cfg.scenario.altitude_m
+        prm = np.zeros(K.N_PRM)
+        prm[K.I_STEP_S] = pl.step_s
+        prm[K.I_MIN_V], prm[K.I_MAX_V] = cfg.uav.min_speed_m_s, cfg.uav.max_speed_m_s
+        prm[K.I_ALT] = alt
+        prm[K.I_TAN_W], prm[K.I_TAN_H] = geo.tan_half_w, geo.tan_half_h
+        prm[K.I_RANGE_FRAC] = cam.range_sigma_frac
+        prm[K.I_ANGLE_SIG] = cam.angle_sigma_rad
+        prm[K.I_REFF_B] = cam.r_eff_b_m
+        prm[K.I_LAMBDA1], prm[K.I_LAMBDA2] = pl.lambda1, pl.lambda2
+        prm[K.I_GAMMA] = pl.wtp_gamma
+        prm[K.I_ROBUST] = 1.0 if cfg.mode == "robust" else 0.0
+        prm[K.I_FRAMES] = float(frames_per_step)
+        prm[K.I_BANKED_RAD] = fuel.banked_rad
+        return cls(
+            horizon=pl.horizon_steps,
+            step_s=pl.step_s,
+            max_accel=cfg.uav.max_accel_m_s2,
+            max_bank=cfg.uav.max_bank_rad,
+            prm=prm,
+            q_mat=cv_process_noise(pl.step_s, cfg.tracker.accel_noise_var_m2_s4),
+            fuel=fuel,
+            unit_pts=K.pvis_unit_points(pl.pvis_rings, pl.pvis_per_ring),
+            n_outer=pl.pvis_per_ring,
+            reach_m=float(K.visible_reach_m(alt, cfg.uav.max_bank_rad, geo.tan_half_w,
+                                            geo.tan_half_h)),
+            footprint_half_m=(alt * geo.tan_half_h, alt * geo.tan_half_w),
+        )
+
+    @property
+    def lower(self) -> np.ndarray:
+        """Lower bounds (H, 2) of the controls (accel_m_s2, bank_rad)."""
+        return np.tile([-self.max_accel, -self.max_bank], (self.horizon, 1))
+
+    @property
+    def upper(self) -> np.ndarray:
+        return np.tile([self.max_accel, self.max_bank], (self.horizon, 1))
+
+    def problem(self, belief: Belief) -> Problem:
+        return Problem(self, belief)
+
+
+class Problem:
+    """The cost of equation 6 for one belief, over batches of control sequences (n, H, 2)."""
+
+    def __init__(self, model: CostModel, belief: Belief):
+        self.model = model
+        self.belief = belief
+        h, dt = model.horizon, model.step_s
+        steps = np.arange(h + 1)[:, None, None] * dt
+        means = belief.track_means
+        # nominal means xi_{k+1} = F xi_k: positions at steps 0..H, (H + 1, n_t, 2)
+        self.nominal_pos = np.ascontiguousarray(means[None, :, :2] + steps * means[None, :, 2:])
+        self.cov0 = np.ascontiguousarray(belief.track_covs)
+        self.n_evals = 0
+        self._no_traj = np.zeros((0, h + 1, 4))
+        self._no_trace = np.zeros((0, h, means.shape[0]))
+
+    def cost(self, controls: np.ndarray) -> np.ndarray:
+        """Costs (n,) of controls (n, H, 2), already inside the bounds."""
+        controls = np.ascontiguousarray(controls, dtype=float)
+        out = np.empty(controls.shape[0])
+        self._run(controls, out, self._no_traj, self._no_trace)
+        return out
+
+    def rollout(self, controls: np.ndarray):
+        """Cost, UAV trajectory (H + 1, 4) and traces (H, n_t) of one sequence (H, 2)."""
+        controls = np.ascontiguousarray(controls[None], dtype=float)
+        out = np.empty(1)
+        traj = np.empty((1, self.model.horizon + 1, 4))
+        trace = np.empty((1, self.model.horizon, self.cov0.shape[0]))
+        self._run(controls, out, traj, trace)
+        return float(out[0]), traj[0], trace[0]
+
+    def _run(self, controls, out, traj, trace):
+        m = self.model
+        self.n_evals += controls.shape[0]
+        K.batch_cost(controls, self.belief.uav, self.nominal_pos, self.cov0, m.q_mat, m.prm,
+                     m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
+                     m.reach_m, out, traj, trace)

@@ -1,0 +1,198 @@
+"""The tracker: one Kalman filter per target, JPDA for unlabeled detections (push style).
+
+``Tracker.step(t_s, frame)`` predicts every track to the frame's time and folds the frame in:
+JPDA over the gated detections, each track's posterior the moment-matched mixture of its
+association hypotheses. The miss hypothesis is the prediction in ``paper`` mode (information
+only from detections) and the negative-information posterior in ``robust`` mode (a look that
+saw nothing moves the track out of the footprint). A track's detection probability in a frame
+is ``P_D`` times the fraction of its position marginal inside the frame's footprint, so a
+track far out of view claims no detection and loses nothing by being missed.
+
+Bad frames (NaN or infinite values, a covariance that is not positive definite, time going
+backwards) are rejected whole, counted, and leave the state unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.stats import chi2
+
+from guidance.config import Config
+from guidance.tracker import kalman
+from guidance.tracker.jpda import association_weights
+from guidance.tracker.negative_info import condition_on_miss, fraction_in_view, standard_normal_points
+
+# Floor of a track's per-frame detection probability: a stale track whose mean has left the
+# footprint can still claim a detection in its gate (a recovered target), never impossible.
+MIN_TRACK_P_DETECT = 1e-3
+# Clutter density used when the configuration says "no clutter" (per m^2): tiny but non-zero,
+# so that a detection no track can explain is dropped rather than forced on a track.
+NO_CLUTTER_DENSITY = 1e-12
+# A miss that the prior says is impossible (all of a P_D = 1 track in view, nothing seen):
+# the track is widened by this factor on its covariance and kept at its mean.
+SURPRISE_INFLATION = 4.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One processed camera frame: unlabeled detections and the footprint that was looked at.
+
+    positions_ne_m (n, 2), covs_ne_m2 (n, 2, 2), footprint_ne_m (4, 2) corners of the convex
+    ground footprint. ``n`` may be 0: a look that saw nothing.
+    """
+
+    t_s: float
+    positions_ne_m: np.ndarray
+    covs_ne_m2: np.ndarray
+    footprint_ne_m: np.ndarray
+
+
+def frame_problem(frame: Frame) -> str | None:
+    """Why a frame is unusable, or None."""
+    pos = np.asarray(frame.positions_ne_m, dtype=float)
+    covs = np.asarray(frame.covs_ne_m2, dtype=float)
+    fp = np.asarray(frame.footprint_ne_m, dtype=float)
+    if not np.isfinite(frame.t_s):
+        return "time is not finite"
+    if pos.ndim != 2 or pos.shape[1] != 2 or covs.shape != (pos.shape[0], 2, 2):
+        return f"detections must be (n, 2) with covariances (n, 2, 2), got {pos.shape}, {covs.shape}"
+    if fp.shape != (4, 2):
+        return f"footprint must be (4, 2), got {fp.shape}"
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(covs)) and np.all(np.isfinite(fp))):
+        return "a detection or the footprint has NaN or infinite values"
+    for c in covs:
+        if abs(c[0, 1] - c[1, 0]) > 1e-6 * (abs(c[0, 0]) + abs(c[1, 1])) or c[0, 0] <= 0 \
+                or c[0, 0] * c[1, 1] - c[0, 1] * c[1, 0] <= 0:
+            return "a detection covariance is not symmetric positive definite"
+    return None
+
+
+@dataclass
+class TrackerStats:
+    frames: int = 0
+    rejected_frames: int = 0
+    rejected_detections: int = 0
+    ungated_detections: int = 0
+    surprises: int = 0
+    last_rejection: str = ""
+    detections_per_track: list = field(default_factory=list)
+
+
+class Tracker:
+    """Kalman/JPDA tracker for a known number of targets.
+
+    means (n_t, 4), covs (n_t, 4, 4) at ``t0_s``; state is advanced only by ``step``.
+    """
+
+    def __init__(self, cfg: Config, means0: np.ndarray, covs0: np.ndarray, t0_s: float):
+        self.means = np.array(means0, dtype=float)
+        self.covs = np.array(covs0, dtype=float)
+        self.t_s = float(t0_s)
+        self.accel_var = cfg.tracker.accel_noise_var_m2_s4
+        self.gate_d2 = float(chi2.ppf(cfg.tracker.gate_prob, df=2))
+        self.p_detect = cfg.camera.p_detect
+        self.clutter_per_frame = cfg.camera.clutter_per_frame
+        self.negative_info = cfg.mode == "robust"
+        self.unit_pts = standard_normal_points(cfg.tracker.neg_info_points)
+        self.stats = TrackerStats(detections_per_track=[0] * len(self.means))
+
+    @property
+    def n_tracks(self) -> int:
+        return len(self.means)
+
+    def predicted(self, t_s: float):
+        """Track means and covariances predicted to ``t_s`` (the state is not changed)."""
+        dt = t_s - self.t_s
+        out = [kalman.predict(m, c, dt, self.accel_var) for m, c in zip(self.means, self.covs)]
+        return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+
+    def step(self, t_s: float, frame: Frame | None = None) -> bool:
+        """Advance to ``t_s`` and fold in ``frame`` (taken at ``t_s``). False if rejected."""
+        if frame is not None:
+            problem = frame_problem(frame)
+            if problem is None and abs(frame.t_s - t_s) > 1e-6:
+                problem = f"frame time {frame.t_s} differs from step time {t_s}"
+            if problem is not None:
+                self._reject(problem, len(np.atleast_1d(frame.positions_ne_m)))
+                return False
+        if not np.isfinite(t_s) or t_s < self.t_s - 1e-9:
+            self._reject(f"time {t_s} is before the tracker's {self.t_s}", 0)
+            return False
+        means, covs = self.predicted(t_s)
+        self.t_s = float(t_s)
+        if frame is None:
+            self.means, self.covs = means, covs
+            return True
+        self.stats.frames += 1
+        self.means, self.covs = self._fold(means, covs, frame)
+        return True
+
+    def _reject(self, why: str, n_det: int) -> None:
+        self.stats.rejected_frames += 1
+        self.stats.rejected_detections += n_det
+        self.stats.last_rejection = why
+
+    def _fold(self, means, covs, frame: Frame):
+        z = np.asarray(frame.positions_ne_m, dtype=float).reshape(-1, 2)
+        r = np.asarray(frame.covs_ne_m2, dtype=float).reshape(-1, 2, 2)
+        fp = np.asarray(frame.footprint_ne_m, dtype=float)
+        n_t, n_d = len(means), len(z)
+        # per-track detection probability: P_D times the fraction of the track in view
+        pd = np.empty(n_t)
+        for t in range(n_t):
+            frac, _ = fraction_in_view(means[t], covs[t], self.unit_pts, fp)
+            pd[t] = np.clip(self.p_detect * frac, MIN_TRACK_P_DETECT, 1.0 - 1e-9)
+        # hypotheses: per (track, detection) a Kalman update, inside the gate
+        lik = np.zeros((n_t, n_d))
+        gated = np.zeros((n_t, n_d), dtype=bool)
+        upd = [[None] * n_d for _ in range(n_t)]
+        for t in range(n_t):
+            for j in range(n_d):
+                m_post, c_post, y, s = kalman.update(means[t], covs[t], z[j], r[j])
+                if kalman.mahalanobis2(y, s) <= self.gate_d2:
+                    gated[t, j] = True
+                    lik[t, j] = kalman.gaussian_likelihood(y, s)
+                    upd[t][j] = (m_post, c_post)
+        self.stats.ungated_detections += int(np.sum(~gated.any(axis=0))) if n_t else n_d
+        area = _quad_area(fp)
+        density = (self.clutter_per_frame / area) if self.clutter_per_frame > 0 else 0.0
+        density = max(density, NO_CLUTTER_DENSITY)
+        beta = association_weights(lik, gated, pd, density)
+        new_means, new_covs = means.copy(), covs.copy()
+        for t in range(n_t):
+            comps, weights = [], []
+            miss_mean, miss_cov = means[t], covs[t]
+            if self.negative_info:
+                miss_mean, miss_cov, p_miss = condition_on_miss(
+                    means[t], covs[t], self.unit_pts, fp, self.p_detect)
+                if p_miss == 0.0 and beta[t, n_d] > 0.5:
+                    self.stats.surprises += 1
+                    miss_cov = covs[t] * SURPRISE_INFLATION
+            comps.append((miss_mean, miss_cov))
+            weights.append(beta[t, n_d])
+            for j in range(n_d):
+                if gated[t, j] and beta[t, j] > 0.0:
+                    comps.append(upd[t][j])
+                    weights.append(beta[t, j])
+            if beta[t, :n_d].sum() > 0.5:
+                self.stats.detections_per_track[t] += 1
+            new_means[t], new_covs[t] = _moment_match(comps, np.array(weights))
+        return new_means, new_covs
+
+
+def _moment_match(comps, weights: np.ndarray):
+    """Mean and covariance of a Gaussian mixture (weights sum to 1 after normalising)."""
+    weights = weights / weights.sum()
+    mean = sum(w * m for w, (m, _) in zip(weights, comps))
+    cov = np.zeros((4, 4))
+    for w, (m, c) in zip(weights, comps):
+        d = m - mean
+        cov += w * (c + np.outer(d, d))              # P = sum_j beta_j (P_j + d_j d_j')
+    return mean, 0.5 * (cov + cov.T)
+
+
+def _quad_area(corners: np.ndarray) -> float:
+    x, y = corners[:, 0], corners[:, 1]
+    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
