@@ -79,6 +79,25 @@ def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_ra
     dn, de = mean_n - uav_n, mean_e - uav_e
     if math.sqrt(dn * dn + de * de) > reach_m + spread:
         return 0.0
+    # Exact bounds of the footprint at this roll (pitch 0), in the heading frame: a trapezoid
+    # cross in [h tan(-a_w - phi), h tan(a_w - phi)], |along| <= tan_h (h cos phi - cross sin phi).
+    # A cloud of radius `spread` wholly inside (outside) it has p_vis 1 (0): skip the points.
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    along = cy * dn + sy * de
+    cross = -sy * dn + cy * de
+    tr = math.tan(roll_rad)
+    c_lo = alt_m * (-tan_w - tr) / (1.0 - tan_w * tr)     # h tan(-a_w - phi)
+    c_hi = alt_m * (tan_w - tr) / (1.0 + tan_w * tr)      # h tan(a_w - phi)
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    z_mid = alt_m * cr - sr * cross                       # camera depth of the mean
+    z_pad = abs(sr) * spread
+    a_abs = abs(along)
+    if (cross < c_lo - spread or cross > c_hi + spread
+            or a_abs - spread > tan_h * (z_mid + z_pad)):
+        return 0.0
+    if (cross - spread >= c_lo and cross + spread <= c_hi
+            and a_abs + spread <= tan_h * (z_mid - z_pad)):
+        return 1.0
     m = unit_pts.shape[0]
     hits = 0
     for j in range(m):

@@ -24,7 +24,12 @@ def standard_normal_points(n: int) -> np.ndarray:
     """Fixed quasi-random standard-normal points (n, 2): same ``n``, same points, always."""
     m = int(np.ceil(np.log2(n)))
     u = qmc.Sobol(d=2, scramble=True, seed=_POINT_SEED).random_base2(m)[:n]
-    return ndtri(np.clip(u, 1e-12, 1 - 1e-12))
+    z = ndtri(np.clip(u, 1e-12, 1 - 1e-12))
+    # recentre and whiten so the points reproduce mean 0 and covariance I exactly: a prior
+    # that the footprint does not touch then comes back unchanged, not distorted by the set
+    z = z - z.mean(axis=0)
+    chol = np.linalg.cholesky(z.T @ z / n)
+    return z @ np.linalg.inv(chol).T
 
 
 def position_points(mean: np.ndarray, cov: np.ndarray, unit_pts: np.ndarray) -> np.ndarray:
@@ -51,6 +56,8 @@ def condition_on_miss(mean: np.ndarray, cov: np.ndarray, unit_pts: np.ndarray,
     """
     pts = position_points(mean, cov, unit_pts)
     inside = points_in_quad(pts, footprint_ne_m)
+    if not inside.any():
+        return mean.copy(), cov.copy(), 1.0            # nothing of the track was in view
     w = 1.0 - p_detect * inside.astype(float)         # likelihood of "no detection"
     w_sum = w.sum()
     p_miss = w_sum / len(w)

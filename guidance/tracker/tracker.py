@@ -118,7 +118,8 @@ class Tracker:
                 self._reject(problem, len(np.atleast_1d(frame.positions_ne_m)))
                 return False
         if not np.isfinite(t_s) or t_s < self.t_s - 1e-9:
-            self._reject(f"time {t_s} is before the tracker's {self.t_s}", 0)
+            n_det = 0 if frame is None else len(np.atleast_1d(frame.positions_ne_m))
+            self._reject(f"time {t_s} is before the tracker's {self.t_s}", n_det)
             return False
         means, covs = self.predicted(t_s)
         self.t_s = float(t_s)

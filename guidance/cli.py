@@ -1,0 +1,292 @@
+"""The ``guidance`` command line (SPEC, "Commands a user runs").
+
+Implemented: ``guidance mission`` (one in-process run, no MAVLink) and
+``guidance bench planner``. ``guidance sitl``, ``guidance experiment``, ``guidance report``
+and the bare daemon form ``guidance --mavlink URL`` are placeholders that say so and exit 2.
+
+Conventions: bad input (an unknown or ill-typed configuration key, a malformed ``--set``, a
+negative seed) is one line on standard error naming what was wrong and what is allowed, exit
+code 2, no traceback. With ``--json`` the last line of standard output is one JSON object;
+progress of long work goes to standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from typing import Any
+
+import yaml
+
+from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+
+EXIT_BAD_INPUT = 2
+NOT_IMPLEMENTED = {"daemon": 4, "sitl": 4, "experiment": 3, "report": 3}
+
+
+class UsageError(Exception):
+    """Bad input from the command line: reported as one line, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message} (see --help)")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _parse_value(text: str) -> Any:
+    """A ``--set`` value: YAML scalar (``200``, ``robust``, ``true``), numbers like ``1e3`` too."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    if isinstance(value, str):
+        for conv in (int, float):
+            try:
+                return conv(value)
+            except ValueError:
+                pass
+    return value
+
+
+def parse_overrides(items: list[str], cfg: Config) -> dict[str, Any]:
+    """``["scenario.altitude_m=200", ...]`` -> ``{"scenario.altitude_m": 200}``, keys checked."""
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ConfigError(f"--set: expected KEY=VALUE (e.g. scenario.altitude_m=200), "
+                              f"got {item!r}")
+        node: Any = cfg.to_dict()
+        parts = key.split(".")
+        for depth, part in enumerate(parts):
+            where = ".".join(parts[: depth + 1])
+            if not isinstance(node, dict) or part not in node:
+                allowed = ", ".join(node) if isinstance(node, dict) else "none (not a section)"
+                raise ConfigError(f"--set {where}: unknown key (allowed: {allowed})")
+            node = node[part]
+        if isinstance(node, dict):
+            raise ConfigError(f"--set {key}: is a section, set one of its keys "
+                              f"(allowed: {', '.join(node)})")
+        out[key] = _parse_value(text)
+    return out
+
+
+def resolve_config(path: str | None, sets: list[str]) -> Config:
+    """The configuration of a run: defaults, then ``--config FILE``, then ``--set`` items."""
+    try:
+        cfg = load_config(path) if path else config_from_dict({})
+    except ConfigError as exc:
+        msg = str(exc)
+        raise ConfigError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
+    overrides = parse_overrides(sets or [], cfg)
+    return with_overrides(cfg, overrides) if overrides else cfg
+
+
+# --------------------------------------------------------------------------- the parser
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="guidance",
+                description="UAV moving-target tracking guidance (POMDP / NBO). With no "
+                            "subcommand and --mavlink, the guidance daemon (not implemented "
+                            "yet).")
+    p.add_argument("--mavlink", metavar="URL",
+                   help="run the guidance daemon on this pymavlink connection string "
+                        "(not implemented yet: issue 4)")
+    p.add_argument("--config", dest="daemon_config", metavar="FILE",
+                   help="daemon configuration (YAML)")
+    p.add_argument("--tlog", metavar="FILE", help="daemon telemetry log")
+    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    m = sub.add_parser("mission", help="fly one in-process mission (no MAVLink) and print "
+                                       "its metrics")
+    m.add_argument("--config", metavar="FILE", help="configuration (YAML, see "
+                                                    "configs/default.yaml)")
+    m.add_argument("--seed", type=_seed, default=0, metavar="N",
+                   help="scenario seed, integer >= 0 (default 0)")
+    m.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one configuration key, e.g. scenario.altitude_m=200 "
+                        "(repeatable)")
+    m.add_argument("--json", action="store_true",
+                   help="print the metrics as one JSON object on the last line")
+
+    b = sub.add_parser("bench", help="benchmarks")
+    bsub = b.add_subparsers(dest="bench", metavar="WHAT", parser_class=_Parser)
+    bsub.required = True
+    bp = bsub.add_parser("planner", help="our planner against the SLSQP baseline and a "
+                                         "reference optimum, on a stored corpus of beliefs")
+    bp.add_argument("--json", action="store_true",
+                    help="print the summary as one JSON object on the last line")
+    bp.add_argument("--rebuild-corpus", action="store_true",
+                    help="regenerate the corpus and its reference optima first (slow: all "
+                         "cores, several minutes)")
+    bp.add_argument("--corpus", metavar="FILE", help="corpus file (default: the packaged "
+                                                     "guidance/data/bench_corpus.json)")
+    bp.add_argument("--repeats", type=_positive_int, default=5, metavar="N",
+                    help="timed plans per state and planner (default 5, median kept)")
+    bp.add_argument("--processes", type=_positive_int, metavar="N",
+                    help="workers of the corpus rebuild (default: all cores)")
+
+    s = sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one mission "
+                                    "(not implemented yet: issue 4)")
+    s.add_argument("--scenario", metavar="FILE")
+    s.add_argument("--seed", type=_seed, metavar="N")
+    s.add_argument("--speedup", type=float, metavar="X")
+    s.add_argument("--duration", type=float, metavar="S")
+    s.add_argument("--report", metavar="DIR")
+    s.add_argument("--json", action="store_true")
+
+    e = sub.add_parser("experiment", help="Monte Carlo sweep (not implemented yet: issue 3)")
+    e.add_argument("file", metavar="FILE")
+    e.add_argument("--runs", type=_positive_int, metavar="N")
+    e.add_argument("--workers", type=_positive_int, metavar="N")
+    e.add_argument("--scheduler", metavar="ADDRESS")
+    e.add_argument("--db", metavar="FILE")
+    e.add_argument("--report", metavar="DIR")
+    e.add_argument("--json", action="store_true")
+
+    r = sub.add_parser("report", help="re-render an experiment's tables and figures "
+                                      "(not implemented yet: issue 3)")
+    r.add_argument("db", metavar="DB")
+    r.add_argument("dir", metavar="DIR")
+    return p
+
+
+# --------------------------------------------------------------------------- commands
+
+def _finite(obj):
+    """JSON-safe copy: non-finite floats become null (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _print_json(obj: dict) -> None:
+    print(json.dumps(_finite(obj), allow_nan=False), flush=True)
+
+
+def cmd_mission(args) -> int:
+    from guidance.mission import run_mission
+
+    cfg = resolve_config(args.config, args.set)
+    t0 = time.perf_counter()
+    res = run_mission(cfg, args.seed)
+    wall_s = time.perf_counter() - t0
+    sc, pl = cfg.scenario, cfg.planner
+    out = {
+        **res.metrics(),
+        "mode": cfg.mode, "n_targets": sc.n_targets, "altitude_m": sc.altitude_m,
+        "lambda1": pl.lambda1, "lambda2": pl.lambda2, "planner": pl.kind,
+        "duration_s": sc.duration_s, "wall_s": wall_s,
+    }
+    per_t = ", ".join(f"{e:.1f}" for e in res.error_m_per_target)
+    obs = ", ".join(f"{o:.0f}" for o in res.observed_pct)
+    print(f"mission: mode {cfg.mode}, planner {pl.kind}, {sc.n_targets} target(s), altitude "
+          f"{sc.altitude_m:g} m, burn ratio {pl.lambda1:g}:{pl.lambda2:g}, "
+          f"{sc.duration_s:g} s, seed {args.seed}")
+    print(f"  energy          {res.energy_wh:.2f} Wh")
+    print(f"  location error  {res.error_m_mean:.1f} m mean (per target: {per_t})")
+    print(f"  observed        {obs} % of frames (per target)")
+    print(f"  all observed    {'yes' if res.all_observed else 'no'}; lost at the end: "
+          f"{'yes' if res.lost_at_end else 'no'}")
+    print(f"  plans           {res.plans}, {res.plan_ms_median:.2f} ms median, "
+          f"{res.plan_ms_max:.2f} ms max")
+    print(f"  wall time       {wall_s:.2f} s")
+    if args.json:
+        _print_json(out)
+    return 0
+
+
+def cmd_bench_planner(args) -> int:
+    from guidance import bench
+
+    path = args.corpus or bench.CORPUS_PATH
+    t0 = time.perf_counter()
+    if args.rebuild_corpus:
+        print(f"rebuilding the bench corpus into {path} (several minutes)", file=sys.stderr)
+        doc = bench.build_corpus(processes=args.processes)
+        bench.save_corpus(doc, path)
+        print(f"corpus rebuilt: {len(doc['states'])} states in "
+              f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    try:
+        states = bench.load_corpus(path)
+        meta = bench.corpus_meta(path)
+    except ValueError as exc:
+        raise UsageError(f"guidance bench planner: {exc}") from None
+    summary = bench.run_bench(states, repeats=args.repeats, baseline_repeats=args.repeats)
+    summary["corpus"] = str(path)
+    summary["reference"] = meta["reference"]
+    summary["wall_s"] = time.perf_counter() - t0
+    print(bench.format_table(summary, meta))
+    if args.json:
+        _print_json(summary)
+    return 0
+
+
+def _not_implemented(what: str) -> int:
+    form = "--mavlink (the daemon)" if what == "daemon" else what
+    print(f"guidance {form}: not implemented yet: see issue {NOT_IMPLEMENTED[what]}",
+          file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            if args.mavlink:
+                return _not_implemented("daemon")
+            raise UsageError("guidance: give a command (mission, bench, sitl, experiment, "
+                             "report) or --mavlink URL (see --help)")
+        if args.mavlink or args.daemon_config or args.tlog or args.signing_key:
+            raise UsageError("guidance: --mavlink, --config, --tlog and --signing-key before "
+                             "a command belong to the daemon form, which takes no command")
+        if args.command == "mission":
+            return cmd_mission(args)
+        if args.command == "bench":
+            return cmd_bench_planner(args)
+        return _not_implemented(args.command)
+    except UsageError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ConfigError as exc:                       # names the key and what is allowed
+        print(f"guidance {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("guidance: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
