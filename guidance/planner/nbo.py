@@ -1,35 +1,58 @@
-"""The NBO optimiser: a global search over the 12-variable bounded problem, then a polish.
+"""The NBO optimiser: a global search over the 2H-variable bounded problem, then a polish.
 
 The paper's fmincon got stuck in local minima: the cost of equation 6 is flat where a target
-is out of view and jumps where the footprint's edge crosses it, so a gradient method started
-in the wrong basin stays there. This optimiser does not follow gradients:
+is out of view and jumps where the footprint's edge crosses it (in ``paper`` mode a nominal
+target at the footprint's edge is a needle a degree of bank wide), so a gradient method
+started in the wrong basin stays there. This optimiser does not follow gradients:
 
 1. Seeds, evaluated in one batch: a lattice of bank profiles (the bank held over blocks of
    the horizon, a few levels each) crossed with constant accelerations; for every target a
-   pursuit seed (turn at the bank limit towards its nominal position, then hold) at each
-   acceleration; and the previous plan advanced to now (the warm start).
-2. A batched pattern search (compass search) from the best few distinct seeds: every
-   iteration evaluates +-delta along each of the 2H coordinates for all of them at once,
-   moves each to its best neighbour, and halves delta where none improves.
+   pursuit seed (turn towards its nominal position, bank-limited) at each acceleration; and
+   the previous plan advanced to now (the warm start).
+2. Differential evolution (current-to-best/1/bin) from the best distinct seeds, the whole
+   generation evaluated in one call of the batched cost kernel, inside one compiled loop.
+   Recombining the per-step controls of different plans is what finds the coordinated
+   bank reversals (the bank points the body-fixed camera) that single-coordinate moves miss.
+3. A batched compass search from the best point: +-delta on each coordinate, delta halved
+   when nothing improves.
 
-Deterministic: no random draws at all, so the same belief gives the same plan anywhere.
+Deterministic: the evolution's random draws are made once, from ``planner.seed``, when the
+planner is built, so the same belief and warm start give the same plan, on any machine.
 """
 
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
+from guidance.models.kinematics import GRAVITY_M_S2, uav_step
+from guidance.planner import cost as K
 from guidance.planner.problem import Belief, CostModel, Problem
 from guidance.planner.result import PlanResult
 
-BANK_LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)   # fractions of the bank limit
-BANK_BLOCKS = 3                              # bank held over H / 3 steps each
-ACCEL_LEVELS = (-1.0, 0.0, 1.0)              # fractions of the acceleration limit
-N_POLISH = 3                                 # seeds carried into the pattern search
-DELTA0, DELTA_MIN = 0.25, 1.0 / 32.0         # pattern-search steps (normalised units)
-MAX_ITERS = 24
+
+MAX_EXTRA_TARGETS = 3          # more targets than 4 get the 4-target budget
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """The optimiser's budget; the defaults are what ``guidance bench planner`` measures."""
+
+    bank_levels: tuple = (-1.0, 0.0, 1.0)              # lattice, fractions of the bank limit
+    bank_blocks: int = 3                                # bank held over H / blocks steps
+    accel_levels: tuple = (-1.0, 0.0, 1.0)              # fractions of the accel limit
+    population: int = 48                                # differential evolution
+    generations: int = 40                               # with one target
+    generations_per_extra_target: int = 20              # two targets: 60
+    crossover: float = 0.5
+    mutation: tuple = (0.5, 1.0)                        # F drawn per trial in this range
+    delta0: float = 0.125                               # compass search, normalised units
+    delta_min: float = 1.0 / 64.0
+    max_polish_iters: int = 12
+    seed: int = 0
 
 
 class NBOPlanner:
@@ -37,81 +60,126 @@ class NBOPlanner:
 
     name = "nbo"
 
-    def __init__(self, model: CostModel):
+    def __init__(self, model: CostModel, settings: SearchSettings | None = None):
         self.model = model
-        self._lattice = _lattice(model.horizon)
+        st = self.settings = settings or SearchSettings()
         self._scale = np.array([model.max_accel, model.max_bank])
+        self._lattice = _lattice(model.horizon, st)
+        rng = np.random.default_rng(st.seed)
+        g = st.generations + MAX_EXTRA_TARGETS * st.generations_per_extra_target
+        n, d = st.population, 2 * model.horizon
+        self._r12 = rng.integers(0, n, size=(g, n, 2))
+        self._f = rng.uniform(st.mutation[0], st.mutation[1], size=(g, n))
+        self._cross = rng.random((g, n, d)) < st.crossover
+        self._cross[np.arange(g)[:, None], np.arange(n)[None], rng.integers(0, d, (g, n))] = True
 
     def plan(self, belief: Belief, warm_start: np.ndarray | None = None) -> PlanResult:
         problem = self.model.problem(belief)
+        st = self.settings
         seeds = [self._lattice, self._pursuit_seeds(problem)]
         if warm_start is not None:
             seeds.append(np.clip(warm_start / self._scale, -1.0, 1.0)[None])
         x = np.concatenate(seeds)                                 # (n, H, 2) normalised
         f = problem.cost(x * self._scale)
-        x_best, f_best = self._polish(problem, _distinct_best(x, f, N_POLISH))
-        i = int(np.argmin(f_best))
-        controls = x_best[i] * self._scale
+        pop, fpop = _distinct_best(x, f, st.population)
+        n_t = min(len(belief.track_means), 1 + MAX_EXTRA_TARGETS)
+        gens = st.generations + (n_t - 1) * st.generations_per_extra_target
+        if len(pop) == st.population and gens > 0:
+            m = self.model
+            _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
+                    self._cross[:gens], belief.uav,
+                    problem.nominal_pos, problem.cov0, m.q_mat, m.prm, m.fuel.speed_m_s,
+                    m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
+            problem.n_evals += st.population * gens
+        i = int(np.argmin(fpop))
+        xb, fb = self._polish(problem, pop[i].copy(), float(fpop[i]))
+        controls = xb * self._scale
         cost, traj, traces = problem.rollout(controls)
         return PlanResult(True, cost, controls, traj, traces, problem.n_evals)
 
     def _pursuit_seeds(self, problem: Problem) -> np.ndarray:
-        """Turn towards each target's nominal position at the limit, at every accel level."""
-        h = self.model.horizon
-        out = []
-        for t in range(problem.nominal_pos.shape[1]):
-            for a in ACCEL_LEVELS:
-                out.append(_pursuit(problem, t, a, self.model))
-        return np.array(out).reshape(-1, h, 2)
+        """Turn towards each target's nominal position, bank-limited, at every accel level."""
+        out = [_pursuit(problem, t, a, self.model)
+               for t in range(problem.nominal_pos.shape[1]) for a in self.settings.accel_levels]
+        return np.array(out).reshape(-1, self.model.horizon, 2)
 
-    def _polish(self, problem: Problem, starts: tuple[np.ndarray, np.ndarray]):
-        x, f = starts                                            # (m, H, 2), (m,)
-        m, h = x.shape[0], x.shape[1]
-        delta = np.full(m, DELTA0)
-        n_dir = 2 * h * 2
+    def _polish(self, problem: Problem, x: np.ndarray, f: float):
+        """Compass search from x (H, 2): all 4H moves of one step size in one batch."""
+        st, h = self.settings, self.model.horizon
         eye = np.eye(2 * h).reshape(2 * h, h, 2)
-        dirs = np.concatenate([eye, -eye])                       # (n_dir, H, 2)
-        for _ in range(MAX_ITERS):
-            active = delta >= DELTA_MIN
-            if not active.any():
+        dirs = np.concatenate([eye, -eye])                       # (4H, H, 2)
+        delta = st.delta0
+        for _ in range(st.max_polish_iters):
+            if delta < st.delta_min:
                 break
-            idx = np.flatnonzero(active)
-            cand = np.clip(x[idx, None] + delta[idx, None, None, None] * dirs[None], -1, 1)
-            fc = problem.cost((cand * self._scale).reshape(-1, h, 2)).reshape(len(idx), n_dir)
-            j = np.argmin(fc, axis=1)
-            for r, i in enumerate(idx):
-                if fc[r, j[r]] < f[i] - 1e-12 * abs(f[i]):
-                    x[i], f[i] = cand[r, j[r]], fc[r, j[r]]
-                else:
-                    delta[i] *= 0.5
+            cand = np.clip(x[None] + delta * dirs, -1.0, 1.0)
+            fc = problem.cost(cand * self._scale)
+            j = int(np.argmin(fc))
+            if fc[j] < f - 1e-12 * abs(f):
+                x, f = cand[j], float(fc[j])
+            else:
+                delta *= 0.5
         return x, f
 
 
-def _lattice(horizon: int) -> np.ndarray:
+@njit(cache=True)
+def _evolve(pop, fpop, scale, r12, fmut, cross, uav0, nominal_pos, cov0, q_mat, prm, fuel_v,
+            fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
+    """Differential evolution, current-to-best/1/bin, on normalised controls in [-1, 1].
+
+    pop (n, H, 2) and fpop (n,) are improved in place over ``r12.shape[0]`` generations;
+    r12 (G, n, 2) donor indices, fmut (G, n) mutation factors, cross (G, n, 2H) crossover mask.
+    Trial i: v = x_i + F (x_best - x_i) + F (x_r1 - x_r2), crossed with x_i, clipped.
+    """
+    n, h = pop.shape[0], pop.shape[1]
+    trial = np.empty((n, h, 2))
+    phys = np.empty((n, h, 2))
+    ft = np.empty(n)
+    no_traj = np.empty((0, h + 1, 4))
+    no_trace = np.empty((0, h, cov0.shape[0]))
+    for g in range(r12.shape[0]):
+        best = np.argmin(fpop)
+        for i in range(n):
+            f = fmut[g, i]
+            a, b = r12[g, i, 0], r12[g, i, 1]
+            for k in range(h):
+                for j in range(2):
+                    x = pop[i, k, j]
+                    if cross[g, i, 2 * k + j]:
+                        x = x + f * (pop[best, k, j] - x) + f * (pop[a, k, j] - pop[b, k, j])
+                        x = min(1.0, max(-1.0, x))
+                    trial[i, k, j] = x
+                    phys[i, k, j] = x * scale[j]
+        K.batch_cost(phys, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
+                     fuel_banked, unit_pts, n_outer, reach_m, ft, no_traj, no_trace)
+        for i in range(n):
+            if ft[i] < fpop[i]:
+                fpop[i] = ft[i]
+                pop[i] = trial[i]
+
+
+def _lattice(horizon: int, st: SearchSettings) -> np.ndarray:
     """Normalised seeds (n, H, 2): bank levels per block x constant accel levels."""
-    blocks = np.array_split(np.arange(horizon), BANK_BLOCKS)
+    blocks = np.array_split(np.arange(horizon), st.bank_blocks)
     out = []
-    for banks in itertools.product(BANK_LEVELS, repeat=len(blocks)):
+    for banks in itertools.product(st.bank_levels, repeat=len(blocks)):
         profile = np.empty(horizon)
         for blk, b in zip(blocks, banks):
             profile[blk] = b
-        for a in ACCEL_LEVELS:
+        for a in st.accel_levels:
             out.append(np.column_stack([np.full(horizon, a), profile]))
     return np.array(out)
 
 
 def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel) -> np.ndarray:
     """Normalised sequence (H, 2) turning towards one target's nominal track, bank-limited."""
-    from guidance.models.kinematics import GRAVITY_M_S2, uav_step
-
     n, e, v, hd = problem.belief.uav
-    lo, hi = model.prm[1], model.prm[2]
+    lo, hi = model.prm[K.I_MIN_V], model.prm[K.I_MAX_V]
     dt = model.step_s
     seq = np.empty((model.horizon, 2))
     for k in range(model.horizon):
         tn, te = problem.nominal_pos[k + 1, target]
-        want = np.arctan2(te - e, tn - n)
-        err = np.remainder(want - hd + np.pi, 2 * np.pi) - np.pi
+        err = np.remainder(np.arctan2(te - e, tn - n) - hd + np.pi, 2 * np.pi) - np.pi
         bank = np.arctan(err * v / (GRAVITY_M_S2 * dt))           # turn rate that closes err
         bank = float(np.clip(bank, -model.max_bank, model.max_bank))
         seq[k] = (accel_frac, bank / model.max_bank if model.max_bank > 0 else 0.0)
@@ -120,12 +188,7 @@ def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel)
 
 
 def _distinct_best(x: np.ndarray, f: np.ndarray, k: int):
-    """The k best rows of x with pairwise distinct first controls (copies)."""
-    order = np.argsort(f, kind="stable")
-    picked = []
-    for i in order:
-        if all(np.max(np.abs(x[i] - x[j])) > 1e-9 for j in picked):
-            picked.append(i)
-        if len(picked) == k:
-            break
-    return x[picked].copy(), f[picked].copy()
+    """The k best rows of x (copies), pairwise distinct."""
+    _, first = np.unique(x.reshape(len(x), -1), axis=0, return_index=True)
+    keep = first[np.argsort(f[first], kind="stable")[:k]]
+    return x[keep].copy(), f[keep].copy()
