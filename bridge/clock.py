@@ -1,0 +1,87 @@
+"""``VehicleClock``: the daemon's time, from the vehicle's time_boot_ms / time_usec stamps.
+
+The daemon runs on vehicle time, never on its own wall clock (the sim may run faster than real
+time). Feed every stamp received to ``update_boot_ms`` / ``update_usec``; each returns a
+``ClockReading`` with ``t_s``, the stamp on one monotonic timeline, and ``rebooted``.
+
+- Within one boot ``t_s`` is the boot time plus a constant (0 until the first reboot), so it
+  matches the vehicle's own clock and logs.
+- A stamp more than ``reboot_jump_s`` behind the newest one means the vehicle rebooted: the
+  reading says ``rebooted=True`` (the tracker restarts), ``reboots`` counts it, and the
+  timeline carries on from where it was, so ``now_s`` never goes back.
+- A stamp a little behind the newest (less than ``reboot_jump_s``) is a message overtaken by
+  another stream (a camera frame stamped at capture, sent after later telemetry): it maps to
+  its own ``t_s`` and leaves ``now_s`` alone; ``reordered`` counts it.
+- time_boot_ms wraps after 2^32 ms (49.7 days): a jump from the last 10 s before the wrap to
+  the first 10 s after it is a wrap, not a reboot.
+
+Known limit: a message from before a reboot that arrives after it looks like a forward jump.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bridge.codec import MAX_BOOT_S, FieldError
+
+WRAP_S = 2**32 / 1000.0       # time_boot_ms period
+WRAP_WINDOW_S = 10.0
+
+
+@dataclass(frozen=True)
+class ClockReading:
+    t_s: float          # the stamp on the daemon's monotonic vehicle timeline
+    boot_s: float       # the stamp as sent: seconds since the vehicle booted
+    rebooted: bool      # this stamp showed that the vehicle rebooted
+
+
+class VehicleClock:
+    def __init__(self, reboot_jump_s: float = 1.0):
+        if not reboot_jump_s > 0:
+            raise ValueError(f"reboot_jump_s must be > 0, got {reboot_jump_s}")
+        self.reboot_jump_s = reboot_jump_s
+        self._offset_s = 0.0          # t_s = boot_s + offset within the current boot
+        self._last_boot_s: float | None = None
+        self.now_s: float | None = None   # newest t_s seen (None before the first stamp)
+        self.reboots = 0
+        self.reordered = 0
+
+    @property
+    def started(self) -> bool:
+        return self.now_s is not None
+
+    def update_boot_ms(self, time_boot_ms: int) -> ClockReading:
+        return self.update(time_boot_ms * 1e-3)          # ms -> s
+
+    def update_usec(self, time_usec: int) -> ClockReading:
+        """time_usec of a boot-clock stamp; UNIX-time stamps (too large) raise FieldError."""
+        boot_s = time_usec * 1e-6                         # us -> s
+        if boot_s > MAX_BOOT_S:
+            raise FieldError("clock", "time_usec", time_usec, "not a time since boot")
+        return self.update(boot_s)
+
+    def update(self, boot_s: float) -> ClockReading:
+        if not 0.0 <= boot_s <= MAX_BOOT_S:
+            raise FieldError("clock", "boot_s", boot_s, f"outside [0, {MAX_BOOT_S:g}] s")
+        if self._last_boot_s is None:
+            self._last_boot_s = boot_s
+            self.now_s = boot_s
+            return ClockReading(boot_s, boot_s, False)
+        rebooted = False
+        back_s = self._last_boot_s - boot_s
+        if back_s > self.reboot_jump_s:
+            if self._last_boot_s > WRAP_S - WRAP_WINDOW_S and boot_s < WRAP_WINDOW_S:
+                self._offset_s += WRAP_S                  # time_boot_ms wrapped
+            else:
+                rebooted = True
+                self.reboots += 1
+                self._offset_s = self.now_s - boot_s      # carry on from where we were
+            self._last_boot_s = boot_s
+        elif back_s > 0.0:
+            self.reordered += 1
+        else:
+            self._last_boot_s = boot_s
+        t_s = boot_s + self._offset_s
+        if t_s > self.now_s:
+            self.now_s = t_s
+        return ClockReading(t_s, boot_s, rebooted)

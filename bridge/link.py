@@ -1,0 +1,292 @@
+"""``Link``: one MAVLink 2 connection with deadlines, counters and the fovtrack dialect.
+
+The one module that imports ``pymavlink.mavutil``. How the dialect gets in: pymavlink keeps
+"the" dialect as module state (``mavutil.mavlink``, chosen by ``set_dialect`` from
+``MAVLINK20``/``MAVLINK_DIALECT`` and, for a name it does not ship, generated into
+site-packages). ``Link`` leaves that state alone: it opens the connection with
+``mavutil.mavlink_connection(url, dialect=None, ...)``, then replaces the connection's parser
+and packer ``conn.mav`` with ``bridge.dialect.fovtrack.MAVLink`` (a v2.0 module, so every frame
+sent is MAVLink 2 whatever the environment says), pins ``WIRE_PROTOCOL_VERSION = "2.0"`` and
+clears ``first_byte``, without which mavutil's ``auto_mavlink_version`` would swap in its own
+module-level dialect on the first v2 byte received. Two links in one process never share
+parser state, and nothing depends on import order. (The parser is a subclass of the dialect's
+``MAVLink`` that fixes one signing flaw: see ``_MAVLink``.)
+
+``recv(deadline_s)`` is the one reader loop: it returns the next message that passes the
+filters, or None at the deadline (``time.monotonic()`` seconds, or the injected ``clock``),
+and never blocks past it. Filtered out and counted (``LinkCounters``), never raised:
+BAD_DATA (garbage, bad CRC, bad length), frames refused by signing, ids outside the dialect,
+messages from a system other than ``target_system`` (when set) and messages addressed to
+another system. UDP datagrams are parsed one at a time (``udp_framing="datagram"``): a
+truncated frame is dropped at the end of its datagram instead of swallowing the next
+datagram's frame, and bytes from two senders are never spliced. A UDP source that splits
+frames across datagrams (a raw serial-to-UDP bridge) needs ``udp_framing="stream"``.
+
+``udp:HOST:PORT`` / ``udpin:`` listen (and can send only once a peer has sent, then to every
+peer heard); ``udpout:`` sends; ``tcp:``/``tcpin:`` and serial devices work as in mavutil.
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import BinaryIO
+
+from pymavlink import mavutil
+
+from bridge.dialect import fovtrack
+from bridge.signing import Signing, SigningCounters
+
+SIGNATURE_REFUSED = "Invalid signature"   # pymavlink's BAD_DATA reason when signing refuses
+
+
+class _MAVLink(fovtrack.MAVLink):
+    """The dialect's parser with one fix to pymavlink's signature check.
+
+    pymavlink (2.4.50) stores a frame's timestamp as its stream's newest *before* checking
+    the signature, so one forged frame with a future timestamp on a legitimate stream's
+    (link id, system, component) makes every genuine frame after it "old" and refused: a
+    denial of service by anyone who can reach the port, without the key. Here a frame that
+    fails the check leaves the stream's timestamp as it was.
+    """
+
+    def check_signature(self, msgbuf, srcSystem, srcComponent):
+        stream = (msgbuf[-13], srcSystem, srcComponent)
+        before = self.signing.stream_timestamps.get(stream)
+        ok = super().check_signature(msgbuf, srcSystem, srcComponent)
+        if not ok:
+            if before is None:
+                self.signing.stream_timestamps.pop(stream, None)
+            else:
+                self.signing.stream_timestamps[stream] = before
+        return ok
+
+
+class LinkError(OSError):
+    """A connection that cannot be opened."""
+
+
+@dataclass
+class LinkCounters:
+    frames: int = 0            # everything the parser returned, good or bad
+    accepted: int = 0          # returned by recv()
+    bad_data: int = 0          # BAD_DATA other than signing: garbage, bad CRC, bad length
+    truncated: int = 0         # UDP datagrams that ended inside a frame
+    bad_signature: int = 0     # refused by signing: unsigned, wrongly signed or replayed
+    unknown_id: int = 0        # message ids outside the dialect
+    foreign_system: int = 0    # from a system id other than target_system
+    not_for_us: int = 0        # addressed (target_system) to another system
+    sent: int = 0
+    send_errors: int = 0
+    io_errors: int = 0
+    last_bad_reason: str = ""
+
+    def snapshot(self) -> dict:
+        return asdict(self)
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that was free a moment ago (pymavlink cannot listen on port 0 and report it)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class Link:
+    """A pymavlink connection speaking MAVLink 2 with the fovtrack dialect.
+
+    ``url``: a pymavlink connection string, given explicitly (never a default port).
+    ``source_system``/``source_component``: our ids, 1..255 (component 0 means "all").
+    ``target_system``: if set, messages from other system ids are counted and dropped.
+    ``signing``: a ``Signing``; with it, frames are signed (unless it says otherwise) and
+    unsigned or badly signed frames are refused as its policy says.
+    ``tlog``: a path or binary file; every message received (not BAD_DATA) and sent is
+    written as a standard .tlog record (big-endian uint64 UNIX microseconds + the frame), which
+    pymavlink's tools (mavlogdump.py) read.
+    """
+
+    def __init__(self, url: str, *, source_system: int, source_component: int,
+                 target_system: int | None = None, signing: Signing | None = None,
+                 tlog: str | Path | BinaryIO | None = None, drop_not_for_us: bool = True,
+                 udp_framing: str = "datagram", clock: Callable[[], float] = time.monotonic,
+                 wall_clock: Callable[[], float] = time.time):
+        if not isinstance(url, str) or not url:
+            raise ValueError(f"a MAVLink connection string is required, got {url!r}")
+        for name, v in (("source_system", source_system), ("source_component", source_component)):
+            if not 1 <= v <= 255:
+                raise ValueError(f"{name} must be 1..255, got {v}")
+        if target_system is not None and not 1 <= target_system <= 255:
+            raise ValueError(f"target_system must be 1..255 or None, got {target_system}")
+        if udp_framing not in ("datagram", "stream"):
+            raise ValueError(f"udp_framing must be 'datagram' or 'stream', got {udp_framing!r}")
+        self.url = url
+        self.source_system = source_system
+        self.source_component = source_component
+        self.target_system = target_system
+        self.drop_not_for_us = drop_not_for_us
+        self.counters = LinkCounters()
+        self._clock = clock
+        self._wall_clock = wall_clock
+        self._pending: deque = deque()
+        try:
+            conn = mavutil.mavlink_connection(url, source_system=source_system,
+                                              source_component=source_component, dialect=None)
+        except Exception as e:  # mavutil raises whatever its transport raises
+            raise LinkError(f"cannot open MAVLink connection {url!r}: {e}") from e
+        mav = _MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
+        mav.robust_parsing = True     # bad bytes come back as BAD_DATA, never as exceptions
+        conn.mav = mav
+        conn.robust_parsing = True
+        conn.WIRE_PROTOCOL_VERSION = fovtrack.WIRE_PROTOCOL_VERSION
+        conn.first_byte = False       # keep auto_mavlink_version from replacing conn.mav
+        self._conn = conn
+        self._datagrams = isinstance(conn, mavutil.mavudp) and udp_framing == "datagram"
+        self.signing = signing
+        if signing is not None:
+            conn.setup_signing(signing.key, sign_outgoing=signing.sign_outgoing,
+                               allow_unsigned_callback=signing.allow_unsigned,
+                               initial_timestamp=signing.initial_timestamp(),
+                               link_id=signing.link_id)
+            signing.bind(mav.signing)
+        self._tlog_owned = isinstance(tlog, (str, Path))
+        self._tlog = open(tlog, "wb") if self._tlog_owned else tlog
+
+    # ---- receiving ------------------------------------------------------------------------
+    def recv(self, deadline_s: float):
+        """The next accepted message, or None once ``clock() >= deadline_s``.
+
+        A deadline already past still reads what is waiting (a poll). Never raises on bad
+        input; socket errors are counted in ``io_errors``.
+        """
+        polled = False
+        while True:
+            while self._pending:
+                msg = self._pending.popleft()
+                if self._accept(msg):
+                    self.counters.accepted += 1
+                    return msg
+            if self.signing is not None:
+                self.signing.tick()
+            if polled and self._clock() >= deadline_s:
+                return None
+            polled = True
+            if self._read():
+                continue
+            remaining = deadline_s - self._clock()
+            if remaining <= 0:
+                return None
+            self._conn.select(remaining)
+
+    def _read(self) -> bool:
+        """Move what the transport has into ``_pending``; True if anything was read."""
+        conn = self._conn
+        try:
+            if not self._datagrams:
+                msg = conn.recv_msg()           # mavutil's own loop, post_message included
+                if msg is None:
+                    return False
+                self._pending.append(msg)
+                return True
+            data = conn.recv()
+        except OSError as e:
+            self.counters.io_errors += 1
+            self.counters.last_bad_reason = f"socket: {e}"
+            return False
+        if not data:
+            return False
+        msgs = conn.mav.parse_buffer(data) or []
+        if conn.mav.buf_len() > 0:
+            # the datagram ended inside a frame: drop the piece (pymavlink's parser state,
+            # reset as its own parse_char does when the buffer empties)
+            self.counters.truncated += 1
+            conn.mav.buf = bytearray()
+            conn.mav.buf_index = 0
+            conn.mav.expected_length = fovtrack.HEADER_LEN_V1 + 2
+        for msg in msgs:
+            conn.post_message(msg)              # mavutil's bookkeeping: seq loss, link_id
+            self._pending.append(msg)
+        return True
+
+    def _accept(self, msg) -> bool:
+        c = self.counters
+        c.frames += 1
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            reason = getattr(msg, "reason", "")
+            if reason == SIGNATURE_REFUSED:
+                c.bad_signature += 1
+            else:
+                c.bad_data += 1
+            c.last_bad_reason = reason
+            return False
+        if mtype.startswith("UNKNOWN_"):
+            c.unknown_id += 1
+            return False
+        self._log(msg)
+        if self.target_system is not None and msg.get_srcSystem() != self.target_system:
+            c.foreign_system += 1
+            return False
+        if self.drop_not_for_us:
+            dest = getattr(msg, "target_system", 0)
+            if dest not in (0, self.source_system):
+                c.not_for_us += 1
+                return False
+        return True
+
+    # ---- sending --------------------------------------------------------------------------
+    def send(self, msg) -> bool:
+        """Pack (sequence, our ids, signature) and send; False, counted, on a socket error.
+
+        On a listening UDP link no peer may be known yet: the frame then goes nowhere
+        (``peer_known``).
+        """
+        try:
+            self._conn.mav.send(msg)
+        except OSError:
+            self.counters.send_errors += 1
+            return False
+        self.counters.sent += 1
+        self._log(msg)
+        return True
+
+    @property
+    def peer_known(self) -> bool:
+        """False on a listening UDP link that no one has sent to yet."""
+        conn = self._conn
+        if isinstance(conn, mavutil.mavudp) and conn.udp_server:
+            return bool(conn.clients)
+        return True
+
+    # ---- the rest -------------------------------------------------------------------------
+    def _log(self, msg) -> None:
+        if self._tlog is not None:
+            usec = int(self._wall_clock() * 1e6) & ~3   # mavutil's tlog stamping
+            self._tlog.write(struct.pack(">Q", usec) + bytes(msg.get_msgbuf()))
+
+    def signing_counters(self) -> SigningCounters | None:
+        return None if self.signing is None else self.signing.counters()
+
+    @property
+    def packet_loss_frames(self) -> int:
+        """Frames missing from the senders' sequence numbers (mavutil's count)."""
+        return self._conn.mav_loss
+
+    def close(self) -> None:
+        self._conn.close()
+        if self._tlog is not None:
+            if self._tlog_owned:
+                self._tlog.close()
+            else:
+                self._tlog.flush()
+            self._tlog = None
+
+    def __enter__(self) -> Link:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

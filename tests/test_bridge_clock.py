@@ -1,0 +1,56 @@
+"""bridge.clock: vehicle seconds from boot stamps, reboots, reordering and wraps."""
+
+from __future__ import annotations
+
+import pytest
+
+from bridge.clock import WRAP_S, VehicleClock
+from bridge.codec import FieldError
+
+pytestmark = pytest.mark.unit
+
+
+def test_boot_time_is_vehicle_time_until_a_reboot():
+    c = VehicleClock()
+    assert not c.started
+    for ms in (1000, 1050, 1100):
+        r = c.update_boot_ms(ms)
+        assert r.t_s == ms / 1000 and not r.rebooted
+    assert c.update_usec(1_150_000).t_s == pytest.approx(1.15)
+    assert c.now_s == pytest.approx(1.15) and c.reboots == 0
+
+
+def test_backward_jump_is_a_reboot_and_time_carries_on():
+    c = VehicleClock(reboot_jump_s=1.0)
+    c.update_boot_ms(400_000)
+    r = c.update_boot_ms(2_000)                     # vehicle came back 2 s into a new boot
+    assert r.rebooted and c.reboots == 1 and r.boot_s == 2.0
+    assert r.t_s == 400.0                           # never backwards
+    r2 = c.update_boot_ms(3_000)
+    assert not r2.rebooted and r2.t_s == pytest.approx(401.0)
+    assert c.now_s == pytest.approx(401.0)
+
+
+def test_small_backward_step_is_reordering_not_reboot():
+    c = VehicleClock(reboot_jump_s=1.0)
+    c.update_boot_ms(10_000)
+    r = c.update_usec(9_700_000)                    # a camera frame stamped 0.3 s earlier
+    assert not r.rebooted and r.t_s == pytest.approx(9.7)
+    assert c.now_s == 10.0 and c.reordered == 1 and c.reboots == 0
+
+
+def test_time_boot_ms_wrap_is_not_a_reboot():
+    c = VehicleClock()
+    c.update_boot_ms(2**32 - 2_000)                 # 2 s before the uint32 wrap
+    r = c.update_boot_ms(1_000)
+    assert not r.rebooted and r.t_s == pytest.approx(WRAP_S + 1.0)
+
+
+def test_unix_time_and_garbage_refused():
+    c = VehicleClock()
+    with pytest.raises(FieldError):
+        c.update_usec(1_700_000_000_000_000)        # UNIX microseconds, not boot time
+    with pytest.raises(FieldError):
+        c.update(float("nan"))
+    with pytest.raises(ValueError):
+        VehicleClock(reboot_jump_s=0.0)
