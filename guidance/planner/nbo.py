@@ -23,6 +23,7 @@ planner is built, so the same belief and warm start give the same plan, on any m
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +48,7 @@ class SearchSettings:
     population: int = 48                                # differential evolution
     generations: int = 40                               # with one target
     generations_per_extra_target: int = 20              # two targets: 60
+    stall_generations: int = 10                         # stop when the best has not moved
     crossover: float = 0.5
     mutation: tuple = (0.5, 1.0)                        # F drawn per trial in this range
     delta0: float = 0.125                               # compass search, normalised units
@@ -86,11 +88,11 @@ class NBOPlanner:
         gens = st.generations + (n_t - 1) * st.generations_per_extra_target
         if len(pop) == st.population and gens > 0:
             m = self.model
-            _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
-                    self._cross[:gens], belief.uav,
+            done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
+                    self._cross[:gens], st.stall_generations, belief.uav,
                     problem.nominal_pos, problem.cov0, m.q_mat, m.prm, m.fuel.speed_m_s,
                     m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
-            problem.n_evals += st.population * gens
+            problem.n_evals += st.population * done
         i = int(np.argmin(fpop))
         xb, fb = self._polish(problem, pop[i].copy(), float(fpop[i]))
         controls = xb * self._scale
@@ -123,13 +125,14 @@ class NBOPlanner:
 
 
 @njit(cache=True)
-def _evolve(pop, fpop, scale, r12, fmut, cross, uav0, nominal_pos, cov0, q_mat, prm, fuel_v,
-            fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
+def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, nominal_pos, cov0, q_mat, prm,
+            fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
     """Differential evolution, current-to-best/1/bin, on normalised controls in [-1, 1].
 
     pop (n, H, 2) and fpop (n,) are improved in place over ``r12.shape[0]`` generations;
     r12 (G, n, 2) donor indices, fmut (G, n) mutation factors, cross (G, n, 2H) crossover mask.
     Trial i: v = x_i + F (x_best - x_i) + F (x_r1 - x_r2), crossed with x_i, clipped.
+    Stops early after ``stall`` generations without a better best; returns generations run.
     """
     n, h = pop.shape[0], pop.shape[1]
     trial = np.empty((n, h, 2))
@@ -137,7 +140,10 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, uav0, nominal_pos, cov0, q_mat, 
     ft = np.empty(n)
     no_traj = np.empty((0, h + 1, 4))
     no_trace = np.empty((0, h, cov0.shape[0]))
-    for g in range(r12.shape[0]):
+    f_best = np.min(fpop)
+    since = 0
+    g = 0
+    while g < r12.shape[0] and since < stall:
         best = np.argmin(fpop)
         for i in range(n):
             f = fmut[g, i]
@@ -156,6 +162,13 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, uav0, nominal_pos, cov0, q_mat, 
             if ft[i] < fpop[i]:
                 fpop[i] = ft[i]
                 pop[i] = trial[i]
+        g += 1
+        if np.min(fpop) < f_best - 1e-9 * abs(f_best):
+            f_best = np.min(fpop)
+            since = 0
+        else:
+            since += 1
+    return g
 
 
 def _lattice(horizon: int, st: SearchSettings) -> np.ndarray:
@@ -173,16 +186,16 @@ def _lattice(horizon: int, st: SearchSettings) -> np.ndarray:
 
 def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel) -> np.ndarray:
     """Normalised sequence (H, 2) turning towards one target's nominal track, bank-limited."""
-    n, e, v, hd = problem.belief.uav
-    lo, hi = model.prm[K.I_MIN_V], model.prm[K.I_MAX_V]
-    dt = model.step_s
+    n, e, v, hd = (float(x) for x in problem.belief.uav)
+    lo, hi = float(model.prm[K.I_MIN_V]), float(model.prm[K.I_MAX_V])
+    dt, max_bank = model.step_s, model.max_bank
     seq = np.empty((model.horizon, 2))
     for k in range(model.horizon):
         tn, te = problem.nominal_pos[k + 1, target]
-        err = np.remainder(np.arctan2(te - e, tn - n) - hd + np.pi, 2 * np.pi) - np.pi
-        bank = np.arctan(err * v / (GRAVITY_M_S2 * dt))           # turn rate that closes err
-        bank = float(np.clip(bank, -model.max_bank, model.max_bank))
-        seq[k] = (accel_frac, bank / model.max_bank if model.max_bank > 0 else 0.0)
+        err = math.remainder(math.atan2(te - e, tn - n) - hd, 2.0 * math.pi)
+        bank = math.atan(err * v / (GRAVITY_M_S2 * dt))          # turn rate that closes err
+        bank = min(max_bank, max(-max_bank, bank))
+        seq[k, 0], seq[k, 1] = accel_frac, (bank / max_bank if max_bank > 0 else 0.0)
         n, e, v, hd = uav_step(n, e, v, hd, accel_frac * model.max_accel, bank, dt, lo, hi)
     return seq
 
