@@ -482,6 +482,8 @@ def summarise(rows: list[dict], throughput: dict) -> dict:
         "baseline_cost_ratio_max": allg["baseline_ratio_max"],
         "ours_better_than_baseline_pct": allg["ours_better_pct"],
         "ours_below_reference": int(sum(r["ours_ratio"] < 1.0 - 1e-9 for r in rows)),
+        "plan_evals_median": _q([r["ours_evals"] for r in rows], 50),
+        "baseline_evals_median": _q([r["baseline_evals"] for r in rows], 50),
         "n_in_view": int(sum(r["in_view"] for r in rows)),
         "n_out_of_view": int(sum(not r["in_view"] for r in rows)),
     })
@@ -522,7 +524,7 @@ def format_table(summary: dict, meta: dict | None = None) -> str:
     """The side-by-side table for a terminal."""
     lines = [f"guidance bench planner: {summary['n_states']} belief states "
              f"({summary['n_in_view']} in view, {summary['n_out_of_view']} out of view)",
-             "ours = NBO (seed lattice + pattern search); baseline = SLSQP from the warm start"]
+             "ours = NBOPlanner (guidance.planner.nbo); baseline = SLSQPPlanner, warm-started"]
     if meta:
         r = meta["reference"]
         lines.append(f"reference = differential evolution, popsize {r['popsize']}, maxiter "
@@ -555,6 +557,8 @@ def format_table(summary: dict, meta: dict | None = None) -> str:
     lines.append(f"candidates/s (Problem.cost, batches of {N_CANDIDATES}, one core): "
                  f"{summary['candidates_per_s']:,.0f}"
                  + (f" ({', '.join(extra)})" if extra else ""))
+    lines.append(f"cost evaluations per plan (median): ours {summary['plan_evals_median']:,.0f}, "
+                 f"baseline {summary['baseline_evals_median']:,.0f}")
     lines.append(f"ours below the reference (ratio < 1): {summary['ours_below_reference']} "
                  f"states; stale stored references: {summary['ref_stale_states']}; "
                  f"non-deterministic plans: {summary['nondeterministic_states']}")

@@ -12,7 +12,7 @@ from guidance.models.camera import (
     points_in_quad,
 )
 from guidance.models.fuel import FuelTable, energy_wh, power_w
-from guidance.models.kinematics import cv_transition, cv_process_noise, uav_step
+from guidance.models.kinematics import cv_process_noise, cv_transition, uav_step
 from guidance.models.measurement import measurement_cov
 
 __all__ = [

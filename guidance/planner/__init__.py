@@ -2,7 +2,7 @@
 
 from guidance.config import Config
 from guidance.planner.baseline import SLSQPPlanner
-from guidance.planner.nbo import NBOPlanner
+from guidance.planner.nbo import NBOPlanner, SearchSettings
 from guidance.planner.problem import Belief, CostModel, Problem
 from guidance.planner.result import PlanResult, shift_plan
 
@@ -15,4 +15,4 @@ def make_planner(cfg: Config, frames_per_step: int = 1):
     model = CostModel.from_config(cfg, frames_per_step=frames_per_step)
     if cfg.planner.kind == "slsqp":
         return SLSQPPlanner(model)
-    return NBOPlanner(model)
+    return NBOPlanner(model, SearchSettings(seed=cfg.planner.seed))

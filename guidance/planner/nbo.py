@@ -34,7 +34,6 @@ from guidance.planner import cost as K
 from guidance.planner.problem import Belief, CostModel, Problem
 from guidance.planner.result import PlanResult
 
-
 MAX_EXTRA_TARGETS = 3          # more targets than 4 get the 4-target budget
 
 
@@ -177,7 +176,7 @@ def _lattice(horizon: int, st: SearchSettings) -> np.ndarray:
     out = []
     for banks in itertools.product(st.bank_levels, repeat=len(blocks)):
         profile = np.empty(horizon)
-        for blk, b in zip(blocks, banks):
+        for blk, b in zip(blocks, banks, strict=True):
             profile[blk] = b
         for a in st.accel_levels:
             out.append(np.column_stack([np.full(horizon, a), profile]))

@@ -22,7 +22,11 @@ from scipy.stats import chi2
 from guidance.config import Config
 from guidance.tracker import kalman
 from guidance.tracker.jpda import association_weights
-from guidance.tracker.negative_info import condition_on_miss, fraction_in_view, standard_normal_points
+from guidance.tracker.negative_info import (
+    condition_on_miss,
+    fraction_in_view,
+    standard_normal_points,
+)
 
 # Floor of a track's per-frame detection probability: a stale track whose mean has left the
 # footprint can still claim a detection in its gate (a recovered target), never impossible.
@@ -57,7 +61,8 @@ def frame_problem(frame: Frame) -> str | None:
     if not np.isfinite(frame.t_s):
         return "time is not finite"
     if pos.ndim != 2 or pos.shape[1] != 2 or covs.shape != (pos.shape[0], 2, 2):
-        return f"detections must be (n, 2) with covariances (n, 2, 2), got {pos.shape}, {covs.shape}"
+        return (f"detections must be (n, 2) with covariances (n, 2, 2), "
+                f"got {pos.shape}, {covs.shape}")
     if fp.shape != (4, 2):
         return f"footprint must be (4, 2), got {fp.shape}"
     if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(covs)) and np.all(np.isfinite(fp))):
@@ -105,7 +110,8 @@ class Tracker:
     def predicted(self, t_s: float):
         """Track means and covariances predicted to ``t_s`` (the state is not changed)."""
         dt = t_s - self.t_s
-        out = [kalman.predict(m, c, dt, self.accel_var) for m, c in zip(self.means, self.covs)]
+        out = [kalman.predict(m, c, dt, self.accel_var)
+               for m, c in zip(self.means, self.covs, strict=True)]
         return np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
     def step(self, t_s: float, frame: Frame | None = None) -> bool:
@@ -186,9 +192,9 @@ class Tracker:
 def _moment_match(comps, weights: np.ndarray):
     """Mean and covariance of a Gaussian mixture (weights sum to 1 after normalising)."""
     weights = weights / weights.sum()
-    mean = sum(w * m for w, (m, _) in zip(weights, comps))
+    mean = sum(w * m for w, (m, _) in zip(weights, comps, strict=True))
     cov = np.zeros((4, 4))
-    for w, (m, c) in zip(weights, comps):
+    for w, (m, c) in zip(weights, comps, strict=True):
         d = m - mean
         cov += w * (c + np.outer(d, d))              # P = sum_j beta_j (P_j + d_j d_j')
     return mean, 0.5 * (cov + cov.T)

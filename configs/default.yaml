@@ -1,0 +1,69 @@
+# The default configuration: every key of guidance.config.Config at its default value.
+# `guidance mission --config configs/default.yaml` is the same run as no --config at all;
+# tests/test_cli.py checks that this file and config_from_dict({}) are equal.
+# Sources: "paper VII" etc. = sections of the paper ("Fuel Efficient Moving Target Tracking
+# using POMDP with Limited FOV Sensor"); "SPEC" = a value the project spec pins where the paper
+# is silent (see README, "The model"); "ours" = our choice, with the reason.
+
+# paper: the paper's model exactly; robust: expected detection (p_vis) in the planner and
+# negative information in the tracker (SPEC, "Two modes"; robust is the product's default)
+mode: robust
+
+scenario:
+  n_targets: 1                  # paper VII: one and two targets; one is the base case
+  altitude_m: 500.0             # paper VII flies 200, 500 and 1000 m; ours: the middle one
+  duration_s: 400.0             # paper VII: 400 s runs
+  target_speed_m_s: 10.0        # paper VII: 10 m/s, constant heading
+  target_spawn_radius_m: 200.0  # SPEC scenario generator: uniform within 200 m of the UAV
+  heading_spread_deg: 45.0      # SPEC: further targets' headings = first's + U[-45, 45] deg
+  init_pos_sigma_m: 10.0        # SPEC: initial track = true position + N(0, 10^2 m^2)
+  init_pos_var_m2: 100.0        # SPEC: initial covariance diag(100, 100, 50, 50)
+  init_vel_var_m2_s2: 50.0      # SPEC: same; the initial velocity estimate is 0
+
+uav:
+  min_speed_m_s: 16.0           # paper VII: 16 to 25 m/s
+  max_speed_m_s: 25.0           # paper VII
+  max_bank_deg: 30.0            # paper VII: |bank| <= 30 deg
+  max_accel_m_s2: 2.0           # SPEC pin (paper silent): forward acceleration -2 to +2 m/s^2
+  initial_speed_m_s: 20.0       # SPEC scenario generator: start at the origin at 20 m/s
+
+camera:
+  sensor_width_mm: 5.0          # paper VII: focal plane 5 mm x 3 mm (50.5 deg cross-track)
+  sensor_height_mm: 3.0         # paper VII (31.6 deg along-track)
+  focal_length_mm: 5.3          # paper VII
+  frame_period_s: 2.0           # ours: one frame per planning step T, the paper's observation
+                                #   times k; must be a whole multiple of sim.physics_dt_s
+  p_detect: 1.0                 # SPEC: detection probability 1 in the FOV (< 1 tests JPDA)
+  clutter_per_frame: 0.0        # SPEC: Poisson clutter per frame in the footprint, off
+  range_sigma_frac: 0.1         # paper III / SPEC: sigma_range = 0.10 r_eff
+  angle_sigma_rad: 0.01         # paper III / SPEC: sigma_angle = 0.01 r_eff (q = 0.01 rad)
+  r_eff_b_m: 10.0               # paper III / SPEC: r_eff = sqrt(r^2 + b^2), b = 10 m
+
+tracker:
+  accel_noise_var_m2_s4: 0.1    # SPEC pin: CV model, white-noise accel variance 0.1 per axis
+  gate_prob: 0.999              # ours: chi-square (2 dof) JPDA gate, d^2 = 13.8; a true
+                                #   detection falls outside once in 1000, clutter is off anyway
+  neg_info_points: 256          # SPEC (robust item 2): 256 fixed Sobol points for the
+                                #   "looked and saw nothing" update
+
+planner:
+  kind: nbo                     # ours: NBO global search; slsqp = the fmincon-like baseline
+  step_s: 2.0                   # paper VII: planning step T = 2 s
+  horizon_steps: 6              # paper VII: horizon H = 6 steps (12 s)
+  replan_period_s: 4.0          # paper VII: apply u0 and u1 (4 s), then replan
+  lambda1: 1.0                  # paper VII: burn ratio lambda1:lambda2, 1:0 (tracking only)
+  lambda2: 0.0                  #   is the paper's first ratio; ours as the default
+  wtp_gamma: 250.0              # paper VII: WTP gamma = 250
+  pvis_rings: 4                 # SPEC (robust item 1): p_vis on 4 rings of 8 points
+  pvis_per_ring: 8              # SPEC
+  seed: 0                       # ours: seeds the NBO optimiser's differential evolution (its
+                                #   draws are made once per planner: same belief, same plan)
+
+sim:
+  physics_dt_s: 2.0             # ours: the planner's step T, so the sim integrates the same
+                                #   explicit-Euler kinematics (SPEC) the planner predicts with
+
+origin:
+  lat_deg: 39.0                 # SPEC: geodetic origin of the local NED frame
+  lon_deg: -84.0                # SPEC
+  alt_amsl_m: 300.0             # SPEC: 300 m above mean sea level

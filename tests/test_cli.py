@@ -1,0 +1,182 @@
+"""The ``guidance`` command line, the default configuration file and the planner bench."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from guidance import bench
+from guidance.cli import main
+from guidance.config import config_from_dict, load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_YAML = ROOT / "configs" / "default.yaml"
+MISSION_KEYS = {"seed", "energy_wh", "error_m_mean", "error_m_per_target", "observed_pct",
+                "all_observed", "lost_at_end", "plans", "plan_ms_median", "plan_ms_max"}
+
+
+def _last_json(out: str) -> dict:
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- mission
+
+@pytest.mark.scenario
+def test_mission_json_last_line(capsys):
+    rc = main(["mission", "--set", "scenario.duration_s=40", "--seed", "3", "--json"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    res = _last_json(out)
+    assert MISSION_KEYS <= set(res)
+    assert res["seed"] == 3 and res["duration_s"] == 40.0
+    assert res["plans"] == 10                                  # one plan every 4 s
+    assert len(res["observed_pct"]) == 1 and math.isfinite(res["energy_wh"])
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("args, named", [
+    (["--set", "scenario.nope=1"], "scenario.nope"),
+    (["--set", "nope.x=1"], "nope"),
+    (["--set", "scenario.altitude_m=-5"], "scenario.altitude_m"),
+    (["--set", "mode=fast"], "mode"),
+    (["--set", "no_equals_sign"], "KEY=VALUE"),
+    (["--seed", "-1"], "--seed"),
+])
+def test_mission_bad_input_one_line_exit_2(capsys, args, named):
+    rc = main(["mission", *args])
+    line = _one_line(capsys.readouterr().err)
+    assert rc == 2
+    assert named in line
+
+
+@pytest.mark.unit
+def test_unknown_key_lists_allowed(capsys):
+    assert main(["mission", "--set", "scenario.nope=1"]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "allowed" in line and "altitude_m" in line
+
+
+@pytest.mark.unit
+def test_bad_config_file_names_the_key(tmp_path, capsys):
+    path = tmp_path / "bad.yaml"
+    path.write_text("scenario:\n  altitude_m: 500\n  bogus_key: 3\n")
+    assert main(["mission", "--config", str(path)]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert "scenario.bogus_key" in line and "allowed" in line and str(path) in line
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("args, issue", [
+    (["sitl"], 4), (["--mavlink", "udp:127.0.0.1:14550"], 4),
+    (["experiment", "sweep.yaml"], 3), (["report", "runs.db", "out"], 3),
+])
+def test_placeholders_say_not_implemented(capsys, args, issue):
+    assert main(args) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"not implemented yet: see issue {issue}" in line
+
+
+@pytest.mark.unit
+def test_console_process_exit_code_and_no_traceback():
+    proc = subprocess.run([sys.executable, "-m", "guidance", "mission", "--set",
+                           "uav.max_bank_deg=abc"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert "uav.max_bank_deg" in _one_line(proc.stderr)
+
+
+# --------------------------------------------------------------------------- configs
+
+@pytest.mark.unit
+def test_default_yaml_equals_defaults():
+    assert load_config(DEFAULT_YAML) == config_from_dict({})
+
+
+@pytest.mark.unit
+def test_default_yaml_lists_every_key():
+    import yaml
+
+    def leaves(d, prefix=""):
+        out = set()
+        for k, v in d.items():
+            out |= leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k}
+        return out
+
+    written = leaves(yaml.safe_load(DEFAULT_YAML.read_text()))
+    assert written == leaves(config_from_dict({}).to_dict())
+
+
+# --------------------------------------------------------------------------- bench
+
+@pytest.fixture(scope="module")
+def corpus():
+    return bench.load_corpus()
+
+
+@pytest.mark.unit
+def test_corpus_shape(corpus):
+    meta = bench.corpus_meta()
+    assert len(corpus) >= 200 and meta["n_states"] == len(corpus)
+    two = sum(st.n_targets == 2 for st in corpus)
+    assert 0.4 <= two / len(corpus) <= 0.6
+    assert any(st.in_view for st in corpus) and any(not st.in_view for st in corpus)
+    assert {st.mode for st in corpus} == {"robust", "paper"}
+    assert {st.altitude_m for st in corpus} == {200.0, 500.0, 1000.0}
+    assert meta["reference"]["popsize"] == 40 and meta["reference"]["maxiter"] == 400
+
+
+@pytest.mark.unit
+def test_stored_reference_reevaluates_to_stored_cost(corpus):
+    for st in corpus[::36]:
+        model = bench.cost_model(st.cfg)
+        now = float(model.problem(st.belief).cost(st.ref_controls[None])[0])
+        assert now == pytest.approx(st.ref_cost, rel=bench.REL_TOL_REF)
+
+
+@pytest.mark.scenario
+def test_bench_subset_has_spec_keys(corpus):
+    subset = corpus[::36]                       # six states, one and two targets
+    assert {st.n_targets for st in subset} == {1, 2}
+    res = bench.run_bench(subset, repeats=1, baseline_repeats=1, log=None)
+    for key in bench.SPEC_KEYS:
+        assert key in res and math.isfinite(res[key]), key
+    assert res["n_states"] == len(subset)
+    assert res["ref_stale_states"] == 0
+    assert res["nondeterministic_states"] == 0
+    assert res["cost_ratio_median"] > 0 and res["candidates_per_s"] > 0
+
+
+@pytest.mark.scenario
+def test_bench_cli_json_on_a_small_corpus(tmp_path, capsys):
+    doc = json.loads(bench.CORPUS_PATH.read_text())
+    doc["states"] = doc["states"][::54]
+    doc["meta"]["n_states"] = len(doc["states"])
+    path = tmp_path / "corpus.json"
+    bench.save_corpus(doc, path)
+    rc = main(["bench", "planner", "--json", "--corpus", str(path), "--repeats", "1"])
+    captured = capsys.readouterr()
+    assert rc == 0
+    res = _last_json(captured.out)
+    assert set(bench.SPEC_KEYS) <= set(res)
+    assert res["n_states"] == len(doc["states"])
+    assert np.isfinite([res[k] for k in bench.SPEC_KEYS]).all()
+    assert "plan time, ms" in captured.out             # the table came before the JSON
+
+
+@pytest.mark.unit
+def test_bench_missing_corpus_is_one_line(tmp_path, capsys):
+    rc = main(["bench", "planner", "--corpus", str(tmp_path / "none.json")])
+    assert rc == 2
+    assert "rebuild-corpus" in _one_line(capsys.readouterr().err)
