@@ -9,8 +9,10 @@ started in the wrong basin stays there. This optimiser does not follow gradients
    the horizon, a few levels each) crossed with constant accelerations; for every target a
    pursuit seed (turn towards its nominal position, bank-limited) at each acceleration; and
    the previous plan advanced to now (the warm start).
-2. Differential evolution (current-to-best/1/bin) from the best distinct seeds, the whole
-   generation evaluated in one call of the batched cost kernel, inside one compiled loop.
+2. Differential evolution (current-to-best/1/bin) from the best distinct seeds plus a few
+   fixed uniform random members (diversity: the seeds alone cluster in one basin), the whole
+   generation evaluated in one call of the batched cost kernel, inside one compiled loop;
+   it stops after ``stall_generations`` without progress.
    Recombining the per-step controls of different plans is what finds the coordinated
    bank reversals (the bank points the body-fixed camera) that single-coordinate moves miss.
 3. A batched compass search from the best point: +-delta on each coordinate, delta halved
@@ -48,6 +50,7 @@ class SearchSettings:
     generations: int = 40                               # with one target
     generations_per_extra_target: int = 20              # two targets: 60
     stall_generations: int = 10                         # stop when the best has not moved
+    random_members: int = 16                            # of the population, drawn uniformly
     crossover: float = 0.5
     mutation: tuple = (0.5, 1.0)                        # F drawn per trial in this range
     delta0: float = 0.125                               # compass search, normalised units
@@ -73,6 +76,7 @@ class NBOPlanner:
         self._f = rng.uniform(st.mutation[0], st.mutation[1], size=(g, n))
         self._cross = rng.random((g, n, d)) < st.crossover
         self._cross[np.arange(g)[:, None], np.arange(n)[None], rng.integers(0, d, (g, n))] = True
+        self._random = rng.uniform(-1.0, 1.0, size=(n, model.horizon, 2))
 
     def plan(self, belief: Belief, warm_start: np.ndarray | None = None) -> PlanResult:
         problem = self.model.problem(belief)
@@ -82,10 +86,14 @@ class NBOPlanner:
             seeds.append(np.clip(warm_start / self._scale, -1.0, 1.0)[None])
         x = np.concatenate(seeds)                                 # (n, H, 2) normalised
         f = problem.cost(x * self._scale)
-        pop, fpop = _distinct_best(x, f, st.population)
+        pop, fpop = _distinct_best(x, f, st.population - st.random_members)
+        if len(pop) < st.population:                  # fill up with fixed random members
+            extra = self._random[: st.population - len(pop)]
+            pop = np.concatenate([pop, extra])
+            fpop = np.concatenate([fpop, problem.cost(extra * self._scale)])
         n_t = min(len(belief.track_means), 1 + MAX_EXTRA_TARGETS)
         gens = st.generations + (n_t - 1) * st.generations_per_extra_target
-        if len(pop) == st.population and gens > 0:
+        if gens > 0:
             m = self.model
             done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
                     self._cross[:gens], st.stall_generations, belief.uav,
