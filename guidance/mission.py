@@ -96,8 +96,9 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
             if record:
                 hist["detected"].append(detected.copy())
                 hist["footprint"].append(frame.footprint_ne_m)
+        if i % step_ticks == 0 or i % replan_ticks == 0:
+            means, covs = tracker.predicted(t)
         if i % step_ticks == 0:
-            means, _ = tracker.predicted(t)
             errors.append(np.hypot(*(means[:, :2] - targets[:, :2]).T))
             if record:
                 hist["t_s"].append(t)
@@ -105,7 +106,6 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
                 hist["targets"].append(targets.copy())
                 hist["means"].append(means.copy())
         if i % replan_ticks == 0:
-            means, covs = tracker.predicted(t)
             belief = Belief(uav.as_array(), means, covs)
             warm = None if controls is None else shift_plan(controls, replan_steps)
             if record_beliefs:

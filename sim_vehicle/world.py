@@ -91,7 +91,7 @@ class Camera:
         for t in np.flatnonzero(detected):
             d = targets[t, :2] - (uav.north_m, uav.east_m)
             r_true = _cov(measurement_cov(d[0], d[1], *self.noise))
-            z = targets[t, :2] + rng.multivariate_normal(np.zeros(2), r_true)
+            z = targets[t, :2] + np.linalg.cholesky(r_true) @ rng.standard_normal(2)
             dz = z - (uav.north_m, uav.east_m)
             pos.append(z)
             covs.append(_cov(measurement_cov(dz[0], dz[1], *self.noise)))

@@ -47,15 +47,22 @@ def in_fov(d_north_m, d_east_m, d_down_m, roll_rad, pitch_rad, yaw_rad, tan_half
     Visible iff ``b_z > 0`` (below the camera), ``|b_x| <= b_z tan(FOV_h/2)`` and
     ``|b_y| <= b_z tan(FOV_w/2)``.
     """
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    x1 = cy * d_north_m + sy * d_east_m          # along the heading
-    y1 = -sy * d_north_m + cy * d_east_m         # across, to the right
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    x2 = cp * x1 - sp * d_down_m                 # pitch about body y
-    z2 = sp * x1 + cp * d_down_m
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    yb = cr * y1 + sr * z2                       # roll about body x
-    zb = -sr * y1 + cr * z2
+    return in_fov_cs(d_north_m, d_east_m, d_down_m, math.cos(roll_rad), math.sin(roll_rad),
+                     math.cos(pitch_rad), math.sin(pitch_rad), math.cos(yaw_rad),
+                     math.sin(yaw_rad), tan_half_w, tan_half_h)
+
+
+@njit(cache=True)
+def in_fov_cs(d_north_m, d_east_m, d_down_m, cos_roll, sin_roll, cos_pitch, sin_pitch,
+              cos_yaw, sin_yaw, tan_half_w, tan_half_h):
+    """``in_fov`` with the attitude's cosines and sines given (the planner's hot loop reuses
+    them for every point and target of a step)."""
+    x1 = cos_yaw * d_north_m + sin_yaw * d_east_m        # along the heading
+    y1 = -sin_yaw * d_north_m + cos_yaw * d_east_m       # across, to the right
+    x2 = cos_pitch * x1 - sin_pitch * d_down_m           # pitch about body y
+    z2 = sin_pitch * x1 + cos_pitch * d_down_m
+    yb = cos_roll * y1 + sin_roll * z2                   # roll about body x
+    zb = -sin_roll * y1 + cos_roll * z2
     if zb <= 0.0:
         return False
     return abs(x2) <= zb * tan_half_h and abs(yb) <= zb * tan_half_w

@@ -2,6 +2,7 @@
 
 from guidance.config import Config
 from guidance.planner.baseline import SLSQPPlanner
+from guidance.planner.baselines import BASELINES
 from guidance.planner.nbo import NBOPlanner, SearchSettings
 from guidance.planner.problem import Belief, CostModel, Problem
 from guidance.planner.result import PlanResult, shift_plan
@@ -15,4 +16,6 @@ def make_planner(cfg: Config, frames_per_step: int = 1):
     model = CostModel.from_config(cfg, frames_per_step=frames_per_step)
     if cfg.planner.kind == "slsqp":
         return SLSQPPlanner(model)
+    if cfg.planner.kind in BASELINES:
+        return BASELINES[cfg.planner.kind](model)
     return NBOPlanner(model, SearchSettings(seed=cfg.planner.seed))

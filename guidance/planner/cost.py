@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit
 
-from guidance.models.camera import in_fov
+from guidance.models.camera import in_fov_cs
 from guidance.models.fuel import power_w
 from guidance.models.kinematics import uav_step
 from guidance.models.measurement import measurement_cov
@@ -71,6 +71,15 @@ def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_ra
     ``unit_pts`` (m, 2) from ``pvis_unit_points``; ``n_outer`` points of its first ring bound
     the rest; ``reach_m`` bounds the horizontal distance of any visible ground point.
     """
+    return pvis_gaussian_cs(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m,
+                            math.cos(roll_rad), math.sin(roll_rad), math.cos(yaw_rad),
+                            math.sin(yaw_rad), tan_w, tan_h, unit_pts, n_outer, reach_m)
+
+
+@njit(cache=True)
+def pvis_gaussian_cs(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, cr, sr, cy, sy,
+                     tan_w, tan_h, unit_pts, n_outer, reach_m):
+    """``pvis_gaussian`` with the roll's and yaw's cosines and sines given."""
     l11 = math.sqrt(max(c_nn, 1e-12))                # C = L L', L lower triangular
     l21 = c_ne / l11
     l22 = math.sqrt(max(c_ee - l21 * l21, 1e-12))
@@ -82,13 +91,11 @@ def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_ra
     # Exact bounds of the footprint at this roll (pitch 0), in the heading frame: a trapezoid
     # cross in [h tan(-a_w - phi), h tan(a_w - phi)], |along| <= tan_h (h cos phi - cross sin phi).
     # A cloud of radius `spread` wholly inside (outside) it has p_vis 1 (0): skip the points.
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
     along = cy * dn + sy * de
     cross = -sy * dn + cy * de
-    tr = math.tan(roll_rad)
+    tr = sr / cr
     c_lo = alt_m * (-tan_w - tr) / (1.0 - tan_w * tr)     # h tan(-a_w - phi)
     c_hi = alt_m * (tan_w - tr) / (1.0 + tan_w * tr)      # h tan(a_w - phi)
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
     z_mid = alt_m * cr - sr * cross                       # camera depth of the mean
     z_pad = abs(sr) * spread
     a_abs = abs(along)
@@ -103,7 +110,7 @@ def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_ra
     for j in range(m):
         pn = dn + l11 * unit_pts[j, 0]
         pe = de + l21 * unit_pts[j, 0] + l22 * unit_pts[j, 1]
-        if in_fov(pn, pe, alt_m, roll_rad, 0.0, yaw_rad, tan_w, tan_h):
+        if in_fov_cs(pn, pe, alt_m, cr, sr, 1.0, 0.0, cy, sy, tan_w, tan_h):
             hits += 1
         if j == n_outer - 1 and hits == n_outer:
             return 1.0                               # outer ring all in view: all in view
@@ -163,6 +170,8 @@ def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level
             if c < n_rec:
                 traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
                 traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh
+            cb, sb = math.cos(bank), math.sin(bank)          # the camera's attitude at k + 1
+            ch, sh = math.cos(uh), math.sin(uh)
             for t in range(n_t):
                 # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
                 for a in range(2):
@@ -177,12 +186,12 @@ def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level
                         pm[a, b] += q_mat[a, b]
                 mn, me = nominal_pos[k + 1, t, 0], nominal_pos[k + 1, t, 1]
                 dn, de = mn - un, me - ue
-                vis = in_fov(dn, de, alt, bank, 0.0, uh, tan_w, tan_h)
+                vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
                 if vis:
                     seen[t] = True
                 if robust:
-                    w = pvis_gaussian(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, bank,
-                                      uh, tan_w, tan_h, unit_pts, n_outer, reach_m)
+                    w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, cb,
+                                         sb, ch, sh, tan_w, tan_h, unit_pts, n_outer, reach_m)
                 else:
                     w = 1.0 if vis else 0.0
                 if w > 0.0:

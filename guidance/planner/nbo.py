@@ -47,8 +47,8 @@ class SearchSettings:
     bank_blocks: int = 3                                # bank held over H / blocks steps
     accel_levels: tuple = (-1.0, 0.0, 1.0)              # fractions of the accel limit
     population: int = 48                                # differential evolution
-    generations: int = 40                               # with one target
-    generations_per_extra_target: int = 20              # two targets: 60
+    generations: int = 32                               # with one target
+    generations_per_extra_target: int = 28              # two targets: 60
     stall_generations: int = 10                         # stop when the best has not moved
     random_members: int = 16                            # of the population, drawn uniformly
     crossover: float = 0.5

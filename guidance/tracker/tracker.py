@@ -109,10 +109,10 @@ class Tracker:
 
     def predicted(self, t_s: float):
         """Track means and covariances predicted to ``t_s`` (the state is not changed)."""
-        dt = t_s - self.t_s
-        out = [kalman.predict(m, c, dt, self.accel_var)
-               for m, c in zip(self.means, self.covs, strict=True)]
-        return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+        f, q = kalman.cv_matrices(t_s - self.t_s, self.accel_var)
+        means = self.means @ f.T                                   # x- = F x, per track
+        covs = f @ self.covs @ f.T + q                             # P- = F P F' + Q
+        return means, covs
 
     def step(self, t_s: float, frame: Frame | None = None) -> bool:
         """Advance to ``t_s`` and fold in ``frame`` (taken at ``t_s``). False if rejected."""
@@ -163,9 +163,9 @@ class Tracker:
                     lik[t, j] = kalman.gaussian_likelihood(y, s)
                     upd[t][j] = (m_post, c_post)
         self.stats.ungated_detections += int(np.sum(~gated.any(axis=0))) if n_t else n_d
-        area = _quad_area(fp)
-        density = (self.clutter_per_frame / area) if self.clutter_per_frame > 0 else 0.0
-        density = max(density, NO_CLUTTER_DENSITY)
+        density = NO_CLUTTER_DENSITY
+        if self.clutter_per_frame > 0:
+            density = max(self.clutter_per_frame / _quad_area(fp), NO_CLUTTER_DENSITY)
         beta = association_weights(lik, gated, pd, density)
         new_means, new_covs = means.copy(), covs.copy()
         for t in range(n_t):
@@ -202,4 +202,5 @@ def _moment_match(comps, weights: np.ndarray):
 
 def _quad_area(corners: np.ndarray) -> float:
     x, y = corners[:, 0], corners[:, 1]
-    return float(0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    nxt = [1, 2, 3, 0]
+    return float(0.5 * abs(np.dot(x, y[nxt]) - np.dot(y, x[nxt])))      # shoelace
