@@ -79,7 +79,8 @@ class TrackerConfig:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    kind: str = _f("nbo", choices=("nbo", "slsqp"))
+    kind: str = _f("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
+                                    "greedy_worst", "straight_level"))
     step_s: float = _f(2.0, lo=0.0, lo_open=True)
     horizon_steps: int = _f(6, lo=1, hi=20)
     replan_period_s: float = _f(4.0, lo=0.0, lo_open=True)

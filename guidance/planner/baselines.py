@@ -98,8 +98,14 @@ class _Law:
         raise NotImplementedError
 
     # helpers
+    def ahead(self, n, e, v, hd) -> tuple[float, float]:
+        """Where the current step ends: the heading decided now first acts from there
+        (explicit Euler, old heading on the right: p' = p + V T (cos theta, sin theta))."""
+        t = self.model.step_s
+        return n + v * t * math.cos(hd), e + v * t * math.sin(hd)
+
     def steer(self, heading_rad: float, desired_rad: float, speed_m_s: float) -> float:
-        """Deadbeat bank: reach ``desired`` in one step, tan(phi) = V dpsi / (g T)."""
+        """Deadbeat bank: heading ``desired`` at the end of the step, tan(phi) = V dpsi/(g T)."""
         rate = _wrap(desired_rad - heading_rad) / self.model.step_s
         return math.atan(speed_m_s * rate / GRAVITY_M_S2)
 
@@ -108,11 +114,14 @@ class _Law:
         return (want - speed_m_s) / self.model.step_s
 
     def toward(self, n, e, v, hd, aim_n, aim_e) -> tuple[float, float]:
-        dist = math.hypot(aim_n - n, aim_e - e)
+        """Controls that point the next step's heading from the end of this step at the
+        aim point (given at the end of this step); wings level within the capture radius."""
+        n1, e1 = self.ahead(n, e, v, hd)
+        dist = math.hypot(aim_n - n1, aim_e - e1)
         accel = self.speed_accel(v, dist)
         if dist <= self.capture_m:
             return accel, 0.0                     # over the aim point: wings level
-        return accel, self.steer(hd, math.atan2(aim_e - e, aim_n - n), v)
+        return accel, self.steer(hd, math.atan2(aim_e - e1, aim_n - n1), v)
 
 
 def _centroid(belief: Belief, t_s: float) -> tuple[float, float, float, float]:
@@ -134,7 +143,7 @@ class LeadPursuitPlanner(_Law):
         self.lead_s = lead_s
 
     def control(self, belief, t_s, n, e, v, hd):
-        cn, ce, _, _ = _centroid(belief, t_s + self.lead_s)
+        cn, ce, _, _ = _centroid(belief, t_s + self.model.step_s + self.lead_s)
         return self.toward(n, e, v, hd, cn, ce)
 
 
@@ -150,7 +159,8 @@ class GreedyWorstTrackPlanner(_Law):
 
     def control(self, belief, t_s, n, e, v, hd):
         mu = belief.track_means[self._target]
-        return self.toward(n, e, v, hd, mu[0] + t_s * mu[2], mu[1] + t_s * mu[3])
+        t1 = t_s + self.model.step_s                       # at the end of this step
+        return self.toward(n, e, v, hd, mu[0] + t1 * mu[2], mu[1] + t1 * mu[3])
 
 
 class VectorFieldOrbitPlanner(_Law):
@@ -177,15 +187,31 @@ class VectorFieldOrbitPlanner(_Law):
         norm = math.hypot(fn, fe)
         return fn / norm, fe / norm
 
-    def control(self, belief, t_s, n, e, v, hd):
+    def desired_heading(self, belief, t_s, n, e, speed_m_s) -> float:
+        """Ground heading of the field at (n, e) at time ``t_s``, the centre's motion added:
+        ground velocity = v_c + s g with |.| = V, s = -g.v_c + sqrt((g.v_c)^2 - |v_c|^2 + V^2)."""
         cn, ce, vn, ve = _centroid(belief, t_s)
         gn, ge = self.field(n - cn, e - ce)
-        # ground velocity = centre velocity + s g, |.| = V: s = -g.v + sqrt((g.v)^2 - |v|^2 + V^2)
         gv = gn * vn + ge * ve
-        s = -gv + math.sqrt(max(0.0, gv * gv - (vn * vn + ve * ve) + v * v))
-        want = math.atan2(ve + s * ge, vn + s * gn)
+        s = -gv + math.sqrt(max(0.0, gv * gv - (vn * vn + ve * ve) + speed_m_s**2))
+        return math.atan2(ve + s * ge, vn + s * gn)
+
+    def control(self, belief, t_s, n, e, v, hd):
+        # the heading decided now is flown over the next step, from where this one ends:
+        # take the field at that step's midpoint (one predictor pass), so that the polygon
+        # of 2 s chords stays on the circle instead of drifting outside it
+        t = self.model.step_s
+        cn, ce, _, _ = _centroid(belief, t_s)
         dist = math.hypot(n - cn, e - ce) - self.radius_m
-        return self.speed_accel(v, dist), self.steer(hd, want, v)
+        accel = self.speed_accel(v, dist)
+        v1 = min(self.max_v, max(self.min_v, v + min(self.model.max_accel,
+                                                      max(-self.model.max_accel, accel)) * t))
+        n1, e1 = self.ahead(n, e, v, hd)
+        psi = self.desired_heading(belief, t_s + t, n1, e1, v1)
+        n_mid = n1 + 0.5 * v1 * t * math.cos(psi)
+        e_mid = e1 + 0.5 * v1 * t * math.sin(psi)
+        psi = self.desired_heading(belief, t_s + 1.5 * t, n_mid, e_mid, v1)
+        return accel, self.steer(hd, psi, v)
 
 
 class StraightLevelPlanner(_Law):
