@@ -1,0 +1,78 @@
+"""Progress of a sweep on standard error: a bar with rate and ETA on a terminal (tqdm when it
+is installed, a one-line fallback otherwise), a quiet line every 10% or minute when not."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def _hms(seconds: float) -> str:
+    s = int(round(max(0.0, seconds)))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+class Progress:
+    """``update(n)`` as runs finish, ``note(text)`` for a message, ``close()`` at the end."""
+
+    def __init__(self, total: int, stream=None, tty: bool | None = None,
+                 prefix: str = "experiment", quiet_every_s: float = 60.0):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.total = total
+        self.done = 0
+        self.prefix = prefix
+        self.t0 = time.perf_counter()
+        self.quiet_every_s = quiet_every_s
+        self._last_line_t = self.t0
+        self._last_decile = 0
+        self._bar = None
+        self._fallback_t = 0.0
+        if self.tty and total > 0:
+            try:
+                from tqdm import tqdm
+                self._bar = tqdm(total=total, file=self.stream, unit="run", smoothing=0.05,
+                                 desc=prefix, dynamic_ncols=True)
+            except ImportError:
+                self._bar = None
+
+    def status(self) -> str:
+        el = time.perf_counter() - self.t0
+        rate = self.done / el if el > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        eta_s = _hms(eta) if eta == eta else "?"
+        return (f"{self.prefix}: {self.done}/{self.total} runs ({pct:.0f}%), "
+                f"{rate:.2f} runs/s, elapsed {_hms(el)}, ETA {eta_s}")
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if self._bar is not None:
+            self._bar.update(n)
+        elif self.tty:
+            if now - self._fallback_t > 0.2 or self.done == self.total:
+                self._fallback_t = now
+                self.stream.write("\r" + self.status() + "\x1b[K")
+                self.stream.flush()
+        else:
+            decile = int(10 * self.done / self.total) if self.total else 10
+            if decile > self._last_decile or now - self._last_line_t >= self.quiet_every_s:
+                self._last_decile = max(decile, self._last_decile)
+                self._last_line_t = now
+                print(self.status(), file=self.stream, flush=True)
+
+    def note(self, text: str) -> None:
+        if self._bar is not None:
+            self._bar.write(f"{self.prefix}: {text}", file=self.stream)
+        else:
+            if self.tty:
+                self.stream.write("\r\x1b[K")
+            print(f"{self.prefix}: {text}", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        elif self.tty and self.total:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -1,0 +1,98 @@
+"""The results database: ours or refused untouched; one row per (configuration, seed)."""
+
+from __future__ import annotations
+
+import sqlite3
+
+import pytest
+
+from guidance.experiment.store import RUN_COLUMNS, Store
+from guidance.experiment.sweep import ExperimentError, sweep_from_dict
+
+
+def _sweep():
+    return sweep_from_dict({"runs": 2, "axes": {"planner.lambda2": [0, 5]}}, "s.yaml")
+
+
+def _row(h, seed, energy=11.0 + 1.0 / 3.0):
+    row = {c: 0.0 for c in RUN_COLUMNS}
+    row.update(config_hash=h, seed=seed, energy_wh=energy, error_m_per_target=[0.1, 1.0 / 7.0],
+               observed_pct=[50.0, 12.5], all_observed=1, lost_at_end=0, plans=100,
+               host="here")
+    return row
+
+
+@pytest.mark.unit
+def test_rows_once_and_exact_round_trip(tmp_path):
+    db = tmp_path / "r.sqlite"
+    sw = _sweep()
+    h = sw.configs[0].hash
+    with Store.open(db) as st:
+        st.add_sweep(sw, "guidance experiment s.yaml", "test")
+        assert st.insert_run(_row(h, 0))
+        assert not st.insert_run(_row(h, 0, energy=99.0))           # never a second row
+        assert st.insert_run(_row(h, 1))
+        assert st.done_seeds(h) == {0, 1}
+    with Store.open(db, readonly=True) as st:
+        rows = st.rows(h)
+        assert [r["seed"] for r in rows] == [0, 1]
+        assert rows[0]["energy_wh"] == 11.0 + 1.0 / 3.0                # bit for bit
+        assert rows[0]["error_m_per_target"] == [0.1, 1.0 / 7.0]
+        assert st.count([h], 1) == 1 and st.count([h], 2) == 2
+        assert [c["hash"] for c in st.configs()] == [h]
+        assert len(st.sweeps()) == 1
+    assert not (tmp_path / "r.sqlite-wal").exists()                  # one file when closed
+
+
+@pytest.mark.unit
+def test_not_sqlite_is_refused_untouched(tmp_path):
+    db = tmp_path / "notes.txt"
+    db.write_bytes(b"my thesis, do not overwrite\n" * 10)
+    before = db.read_bytes()
+    for readonly in (False, True):
+        with pytest.raises(ExperimentError, match="not an SQLite database"):
+            Store.open(db, readonly=readonly)
+    with pytest.raises(ExperimentError, match="not an SQLite database"):
+        Store.check(db)
+    assert db.read_bytes() == before
+
+
+@pytest.mark.unit
+def test_foreign_sqlite_is_refused_untouched(tmp_path):
+    db = tmp_path / "other.sqlite"
+    conn = sqlite3.connect(db)
+    conn.execute("CREATE TABLE accounts (name TEXT, balance REAL)")
+    conn.execute("INSERT INTO accounts VALUES ('a', 1.0)")
+    conn.commit()
+    conn.close()
+    before = db.read_bytes()
+    with pytest.raises(ExperimentError, match="something else .tables: accounts"):
+        Store.open(db)
+    assert db.read_bytes() == before
+    assert not (tmp_path / "other.sqlite-wal").exists()
+
+
+@pytest.mark.unit
+def test_newer_schema_missing_and_directory(tmp_path):
+    db = tmp_path / "new.sqlite"
+    Store.open(db).close()
+    conn = sqlite3.connect(db)
+    conn.execute("PRAGMA user_version = 99")
+    conn.commit()
+    conn.close()
+    with pytest.raises(ExperimentError, match="newer version"):
+        Store.open(db)
+    with pytest.raises(ExperimentError, match="no such database"):
+        Store.open(tmp_path / "absent.sqlite", readonly=True)
+    with pytest.raises(ExperimentError, match="is a directory"):
+        Store.open(tmp_path)
+    with pytest.raises(ExperimentError, match="does not exist"):
+        Store.check(tmp_path / "no" / "dir.sqlite")
+
+
+@pytest.mark.unit
+def test_empty_file_becomes_a_store(tmp_path):
+    db = tmp_path / "empty.sqlite"
+    db.touch()
+    Store.open(db).close()
+    Store.check(db)

@@ -1,0 +1,229 @@
+"""The report's numbers, recomputed here from the raw rows with independent code."""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+from test_experiment_run import InlineExecutor
+
+from guidance.experiment.cli import main as cli_main
+from guidance.experiment.report import render_report
+from guidance.experiment.runner import run_sweep
+from guidance.experiment.store import RUN_COLUMNS, Store
+from guidance.experiment.sweep import load_sweep, sweep_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SWEEP = {
+    "name": "report-test", "runs": 4,
+    "base": {"scenario": {"duration_s": 24.0}},
+    "grids": [{"mode": ["paper", "robust"], "scenario.altitude_m": [500, 1000],
+               "planner.lambda2": [0, 20]}],
+    "extra": [{"planner.kind": "lead_pursuit", "scenario.altitude_m": 500},
+              {"planner.kind": "straight_level", "scenario.altitude_m": 500},
+              {"scenario.n_targets": 2, "scenario.altitude_m": 500, "mode": "paper"},
+              {"scenario.n_targets": 2, "scenario.altitude_m": 500}],
+}
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    d = tmp_path_factory.mktemp("report")
+    db = d / "r.sqlite"
+    sweep = sweep_from_dict(SWEEP, "report-test.yaml")
+    with Store.open(db) as st:
+        st.add_sweep(sweep, "test", "inline")
+        out = run_sweep(sweep, st, sweep.runs, InlineExecutor())
+        assert out.runs_total == sweep.n_runs
+        index = render_report(st, d / "out")
+    return db, index
+
+
+def _raw(db: Path) -> list[dict]:
+    conn = sqlite3.connect(db)
+    conn.row_factory = sqlite3.Row
+    q = ("SELECT r.*, c.mode, c.planner, c.n_targets, c.altitude_m, c.lambda1, c.lambda2 "
+         "FROM runs r JOIN configs c ON c.hash = r.config_hash")
+    rows = [dict(r) for r in conn.execute(q)]
+    conn.close()
+    return rows
+
+
+def _tables(md: str) -> dict[str, dict]:
+    """{title line: {(row label, column header): cell}} for every Markdown table."""
+    out, lines = {}, md.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("| ") and i + 1 < len(lines) and lines[i + 1].startswith("|---"):
+            title = next(lines[j] for j in range(i - 1, -1, -1) if lines[j].strip())
+            header = [c.strip() for c in line.strip("|").split("|")]
+            cells = {}
+            for row in lines[i + 2:]:
+                if not row.startswith("|"):
+                    break
+                vals = [c.strip() for c in row.strip("|").split("|")]
+                for h, v in zip(header[1:], vals[1:], strict=True):
+                    cells[(vals[0], h)] = v
+            out.setdefault(title, cells)
+    return out
+
+
+# independent implementations of the intervals
+def _t_half(x):
+    x = np.asarray(x, float)
+    return stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+
+
+def _median_interval(x):
+    xs = sorted(x)
+    n = len(xs)
+    r = 1
+    while r + 1 <= n and sum(math.comb(n, i) for i in range(r)) / 2**n <= 0.025:
+        r += 1
+    r = max(1, r - 1)
+    return float(np.median(xs)), xs[r - 1], xs[n - r]
+
+
+def _wilson(k, n):
+    z = stats.norm.ppf(0.975)
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return 100 * p, 100 * max(0, c - h), 100 * min(1, c + h)
+
+
+LABEL = {"nbo": None, "lead_pursuit": "lead pursuit", "straight_level": "straight & level"}
+
+
+def _cells(raw, n_targets):
+    groups = {}
+    for r in raw:
+        if r["n_targets"] != n_targets:
+            continue
+        label = LABEL[r["planner"]] or f"{r['lambda1']:g}:{r['lambda2']:g}"
+        groups.setdefault((label, f"{r['altitude_m']:g} m {r['mode']}"), []).append(r)
+    return groups
+
+
+@pytest.mark.scenario
+@pytest.mark.parametrize("n_targets", [1, 2])
+def test_tables_match_raw_rows(rendered, n_targets):
+    db, index = rendered
+    md = index.read_text()
+    section = md.split(f"### {n_targets} target")[1].split("### ")[0]
+    tabs = _tables(section)
+    by_title = {t.split(",")[0]: c for t, c in tabs.items()}
+    groups = _cells(_raw(db), n_targets)
+    assert groups
+    for key, rows in groups.items():
+        e = [r["energy_wh"] for r in rows]
+        err = [r["error_m_mean"] for r in rows]
+        obs = [r["observed_pct_mean"] for r in rows]
+        assert len(rows) == 4
+        assert by_title["Mean energy per run (Wh)"][key] == f"{np.mean(e):.2f} ± {_t_half(e):.2f}"
+        assert by_title["Mean location error (m)"][key] == \
+            f"{np.mean(err):.1f} ± {_t_half(err):.1f}"
+        m, lo, hi = _median_interval(err)
+        assert by_title["Median location error (m)"][key] == f"{m:.1f} [{lo:.1f}, {hi:.1f}]"
+        title = "Frames in which a target was observed (%"
+        assert by_title[title][key] == f"{np.mean(obs):.1f} ± {_t_half(obs):.1f}"
+        p, lo, hi = _wilson(sum(r["all_observed"] for r in rows), len(rows))
+        title = "Runs in which every target was seen at least once (%)"
+        assert by_title[title][key] == f"{p:.1f} [{lo:.1f}, {hi:.1f}]"
+        p, lo, hi = _wilson(sum(r["lost_at_end"] for r in rows), len(rows))
+        assert by_title["Runs with a target unseen through the last 100 s (%)"][key] == \
+            f"{p:.1f} [{lo:.1f}, {hi:.1f}]"
+        assert by_title["Runs per cell"][key] == "4"
+
+
+@pytest.mark.scenario
+def test_gain_row_is_paired_on_seeds(rendered):
+    db, index = rendered
+    tabs = _tables(index.read_text().split("### 1 target")[1].split("### ")[0])
+    energy = next(c for t, c in tabs.items() if t.startswith("Mean energy"))
+    groups = _cells(_raw(db), 1)
+    for alt in (500, 1000):
+        for mode in ("paper", "robust"):
+            col = f"{alt} m {mode}"
+            a = {r["seed"]: r["energy_wh"] for r in groups[("1:0", col)]}
+            b = {r["seed"]: r["energy_wh"] for r in groups[("1:20", col)]}
+            d = np.array([a[s] - b[s] for s in sorted(a)])
+            ea = np.mean([a[s] for s in sorted(a)])
+            want = f"{100 * d.mean() / ea:.2f}% ± {100 * _t_half(d) / ea:.2f}"
+            assert energy[("% gain 1:0 → 1:20", col)] == want
+    assert energy[("lead pursuit", "1000 m robust")] == "—"
+
+
+@pytest.mark.scenario
+def test_summary_json_matches_raw_rows(rendered):
+    db, index = rendered
+    doc = json.loads((index.parent / "summary.json").read_text())
+    raw = _raw(db)
+    assert len(doc["configs"]) == len({r["config_hash"] for r in raw}) == 12
+    for c in doc["configs"]:
+        rows = [r for r in raw if r["config_hash"] == c["config_hash"]]
+        assert c["runs"] == len(rows)
+        assert c["energy_wh"][0] == pytest.approx(np.mean([r["energy_wh"] for r in rows]),
+                                                  rel=1e-12)
+        assert c["error_m_median"][0] == pytest.approx(
+            np.median([r["error_m_mean"] for r in rows]), rel=1e-12)
+    assert doc["families"][0]["differences"] == ["scenario.duration_s = 24.0"]
+
+
+@pytest.mark.scenario
+def test_figures_and_checks(rendered):
+    _, index = rendered
+    out = index.parent
+    names = {p.name for p in out.glob("*.png")}
+    assert {"fig1_error_vs_energy_1target.png", "fig2_error_vs_observed_1target.png",
+            "fig3_error_vs_energy_2targets.png", "fig4_error_vs_observed_2targets.png"} <= names
+    assert all((out / n).stat().st_size > 10_000 for n in names)
+    md = index.read_text()
+    assert "![Fig. 1 (paper's form)" in md
+    assert "Not comparable: these runs last 24 s" in md
+    assert "- Floor: lowest run energy" in md and "straight & level" in md
+
+
+def _synthetic(tmp_path, energy):
+    """The paper's grid (400 s configurations) with made-up rows: energy(cfg, seed)."""
+    sweep = load_sweep(ROOT / "configs" / "paper.yaml")
+    db = tmp_path / "syn.sqlite"
+    with Store.open(db) as st:
+        st.add_sweep(sweep, "test", "none")
+        for sc in sweep.configs:
+            for seed in range(5):
+                row = {c: 0.0 for c in RUN_COLUMNS}
+                row.update(config_hash=sc.hash, seed=seed, energy_wh=energy(sc.cfg, seed),
+                           error_m_per_target=[1.0] * sc.cfg.scenario.n_targets,
+                           observed_pct=[50.0] * sc.cfg.scenario.n_targets, error_m_mean=1.0,
+                           observed_pct_mean=50.0, all_observed=1, lost_at_end=0, plans=100,
+                           host="x", cpu_s=0.5, wall_s=0.5)
+                st.insert_run(row)
+    return db
+
+
+@pytest.mark.unit
+def test_paper_comparison_table(tmp_path, capsys):
+    db = _synthetic(tmp_path, lambda cfg, seed: 12.0 - 0.04 * cfg.planner.lambda2 + 0.01 * seed)
+    assert cli_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "README.md").read_text()
+    tab = _tables(md.split("### Our numbers next to the paper's")[1].split("### ")[0])
+    cells = next(iter(tab.values()))
+    # rows keyed by their first column only: find them by scanning the markdown
+    rows = [r for r in md.splitlines() if r.startswith("| 1 | 200 m |")]
+    assert rows[0].split("|")[3:6] == [" 1:0 ", " 12.19 ", " 12.02 ± 0.02 "]
+    assert rows[0].split("|")[6].strip() == f"{12.02 - 12.19:+.2f}"
+    gain = rows[2].split("|")
+    assert gain[3].strip() == "% gain 1:0 → 1:20" and gain[4].strip() == "7.20%"
+    ours = 100 * 0.8 / 12.02
+    assert gain[5].strip().startswith(f"{ours:.2f}%") and gain[6].strip() == \
+        f"{ours - 7.2:+.2f} pp"
+    two = [r for r in md.splitlines() if r.startswith("| 2 | 1000 m | 1:15 |")]
+    assert two[0].split("|")[4].strip() == "11.50"
+    assert cells
+    assert "falls monotonically" in md
