@@ -1,0 +1,193 @@
+"""The guidance controller: tracker and planner on vehicle time, no I/O (the daemon's core).
+
+``GuidanceController`` is what ``guidance.daemon`` steps between receiving and sending; it never
+reads a clock, a socket or a global random state, so it can also be driven in lockstep with the
+sim's world (tests/test_daemon_core.py checks that this reproduces ``run_mission`` exactly).
+The schedule is ``run_mission``'s, on vehicle seconds from the mission epoch ``t0``:
+
+- camera frames go to the tracker as they arrive (``add_frame``);
+- an estimate is sampled every planning step ``T`` (``t0 + k T``), after that instant's frame;
+- a plan is made every ``replan_period_s`` (``t0 + 4 k`` by default), after that instant's
+  frame, from the UAV state at that instant and the tracks predicted to it; its control ``k``
+  applies over ``[t_plan + k T, t_plan + (k + 1) T)`` (``control_at``), so a plan that arrives
+  late has lost the start of its first step, not shifted the whole plan;
+- the planner's nominal update counts the frames of the last planning step
+  (``frames_per_step``): one frame per step at the default camera rate, more when it is faster.
+
+``wait_for(t)`` says whether the frame of instant ``t`` may still come: the camera's grid is
+learnt from the frames seen (their interval), and a frame is waited for only when ``t`` is on
+that grid (at most ``frame_wait_s`` of vehicle time, the daemon's business).
+
+The tracker starts from a ``guidance.cue.Prior`` (the cue), restarted from it when the vehicle
+reboots.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from guidance.config import Config
+from guidance.cue import CueError, Prior
+from guidance.planner import Belief, PlanResult, make_planner, shift_plan
+from guidance.tracker import Frame, Tracker
+
+TIME_EPS_S = 1e-6            # two vehicle times this close are the same instant (stamps are ms)
+FRAME_HISTORY = 64           # frames remembered for the camera grid and the per-step count
+
+
+@dataclass(frozen=True)
+class PlanStamp:
+    """One plan: the instant it answers, its controls, and what it cost to make."""
+
+    t_s: float
+    controls: np.ndarray          # (H, 2) = (accel_m_s2, bank_rad)
+    frames_per_step: int
+    result: PlanResult
+
+
+class GuidanceController:
+    """Tracker + planner + the replanning schedule, on vehicle seconds."""
+
+    def __init__(self, cfg: Config, prior: Prior):
+        if prior.n_targets != cfg.scenario.n_targets:
+            raise CueError(f"the cue has {prior.n_targets} target(s), the configuration "
+                           f"scenario.n_targets = {cfg.scenario.n_targets}")
+        self.cfg = cfg
+        self.prior = prior
+        pl = cfg.planner
+        self.step_s = pl.step_s
+        self.replan_s = pl.replan_period_s
+        self.replan_steps = int(round(pl.replan_period_s / pl.step_s))
+        self.horizon = pl.horizon_steps
+        self._planners: dict[int, object] = {}
+        self.restarts = 0
+        self.tracker: Tracker | None = None
+        self.t0_s: float | None = None
+
+    # ---- life cycle ---------------------------------------------------------------------
+    def start(self, t0_s: float, boot_zero_s: float = 0.0) -> None:
+        """(Re)start the mission at vehicle time ``t0_s``: a new tracker from the prior (whose
+        time is boot time, ``boot_zero_s`` being boot time 0 on the caller's timeline), no plan,
+        the schedule anchored at ``t0_s``."""
+        if self.tracker is not None:
+            self.restarts += 1
+        prior_t = min(boot_zero_s + self.prior.t_s, t0_s)
+        self.tracker = Tracker(self.cfg, self.prior.means, self.prior.covs, prior_t)
+        self.t0_s = t0_s
+        self.plan: PlanStamp | None = None
+        self.next_plan_s = t0_s
+        self.next_sample_s = t0_s
+        self._frame_times: deque = deque(maxlen=FRAME_HISTORY)
+
+    @property
+    def started(self) -> bool:
+        return self.t0_s is not None
+
+    def warm_up(self, uav: np.ndarray) -> None:
+        """Pay the first-call costs (compiled kernels loading) before the mission: a throw-away
+        tracker folds an empty frame and one with a detection, and the planner plans once."""
+        from guidance.models.camera import CameraGeometry, footprint_corners_ned_m
+
+        c = self.cfg.camera
+        geo = CameraGeometry.from_sensor(c.sensor_width_mm, c.sensor_height_mm,
+                                         c.focal_length_mm)
+        m = self.prior.means
+        fp = footprint_corners_ned_m(m[0, 0], m[0, 1], self.cfg.scenario.altitude_m, 0.1, 0.0,
+                                     geo.tan_half_w, geo.tan_half_h)
+        tracker = Tracker(self.cfg, self.prior.means, self.prior.covs, 0.0)
+        tracker.step(1.0, Frame(1.0, np.zeros((0, 2)), np.zeros((0, 2, 2)), fp))
+        tracker.step(2.0, Frame(2.0, m[:1, :2].copy(), np.eye(2)[None] * 25.0, fp))
+        means, covs = tracker.predicted(3.0)
+        for _ in range(2):
+            self.planner_for(1).plan(Belief(np.asarray(uav, float), means, covs))
+
+    # ---- frames -------------------------------------------------------------------------
+    def add_frame(self, frame: Frame) -> bool:
+        """Fold a camera frame into the tracker; False if the tracker rejected it."""
+        ok = self.tracker.step(frame.t_s, frame)
+        if ok:
+            self._frame_times.append(frame.t_s)
+        return ok
+
+    @property
+    def last_frame_s(self) -> float | None:
+        return self._frame_times[-1] if self._frame_times else None
+
+    def camera_period_s(self) -> float:
+        """The interval of the last two frames, else the configured frame period."""
+        ft = self._frame_times
+        if len(ft) >= 2 and ft[-1] - ft[-2] > TIME_EPS_S:
+            return ft[-1] - ft[-2]
+        return self.cfg.camera.frame_period_s
+
+    def wait_for(self, t_s: float) -> bool:
+        """True while a frame at ``t_s`` is expected and has not been folded in yet."""
+        last = self.last_frame_s
+        if last is None:
+            return True                        # no frame yet: the first one may be due now
+        if last >= t_s - TIME_EPS_S:
+            return False                       # it (or a later one) is in
+        n = (t_s - last) / self.camera_period_s()
+        return abs(n - round(n)) * self.camera_period_s() < 1e-3   # t_s on the camera grid
+
+    def frames_per_step(self, t_s: float) -> int:
+        """Frames folded in over the planning step ending at ``t_s``, (t_s - T, t_s]; while the
+        frames seen span less than a step, the step over the camera period, rounded."""
+        ft = self._frame_times
+        if not ft or t_s - ft[0] < self.step_s - TIME_EPS_S:
+            return max(1, round(self.step_s / self.camera_period_s()))
+        lo = t_s - self.step_s + TIME_EPS_S
+        return max(1, sum(1 for f in ft if lo < f <= t_s + TIME_EPS_S))
+
+    # ---- estimates and plans -----------------------------------------------------------
+    def estimate(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Track means (n, 4) and covariances (n, 4, 4) predicted to ``t_s``."""
+        return self.tracker.predicted(t_s)
+
+    def planner_for(self, frames_per_step: int):
+        p = self._planners.get(frames_per_step)
+        if p is None:
+            p = self._planners[frames_per_step] = make_planner(self.cfg, frames_per_step)
+        return p
+
+    def make_plan(self, t_s: float, uav: np.ndarray) -> PlanStamp:
+        """Plan at instant ``t_s`` from the UAV state (4,) = (north_m, east_m, speed_m_s,
+        heading_rad) at that instant; warm-started from the previous plan advanced to now."""
+        means, covs = self.tracker.predicted(t_s)
+        warm = None
+        if self.plan is not None:
+            steps = int(round((t_s - self.plan.t_s) / self.step_s))
+            warm = shift_plan(self.plan.controls, steps)
+        fps = self.frames_per_step(t_s)
+        result = self.planner_for(fps).plan(Belief(np.asarray(uav, float), means, covs), warm)
+        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result)
+        self.next_plan_s = t_s + self.replan_s
+        return self.plan
+
+    def skip_to(self, now_s: float) -> int:
+        """Move a schedule that fell behind ``now_s`` by more than a period to its latest
+        instant <= now; the number of plan instants skipped."""
+        skipped = 0
+        while self.next_plan_s + self.replan_s <= now_s + TIME_EPS_S:
+            self.next_plan_s += self.replan_s
+            skipped += 1
+        while self.next_sample_s + self.step_s <= now_s + TIME_EPS_S:
+            self.next_sample_s += self.step_s
+        return skipped
+
+    def control_at(self, t_s: float) -> tuple[float, float] | None:
+        """(accel_m_s2, bank_rad) of the current plan at ``t_s``; None before the first plan.
+
+        Control k of a plan made at t_p applies over [t_p + k T, t_p + (k + 1) T); past the
+        horizon the last control is held.
+        """
+        if self.plan is None:
+            return None
+        k = math.floor((t_s - self.plan.t_s) / self.step_s + 1e-9)
+        k = min(max(k, 0), len(self.plan.controls) - 1)
+        accel, bank = self.plan.controls[k]
+        return float(accel), float(bank)

@@ -1,0 +1,152 @@
+"""The daemon's core without MAVLink: the controller in lockstep with the sim's world must be
+``run_mission`` exactly; the schedule, the cue and the thrust model on their own."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from guidance.config import config_from_dict
+from guidance.controller import GuidanceController
+from guidance.cue import CueError, Prior
+from guidance.mission import run_mission
+from guidance.thrust import ThrustModel
+from guidance.tracker import Frame
+from sim_vehicle.vehicle import SimWorld
+
+pytestmark = pytest.mark.unit
+
+
+def _cfg(**sections):
+    base = {"scenario": {"duration_s": 60.0}, "planner": {"lambda2": 5.0},
+            "sim": {"physics_dt_s": 0.02}}
+    for k, v in sections.items():
+        base.setdefault(k, {}).update(v)
+    return config_from_dict(base)
+
+
+def lockstep(cfg, seed: int, warm_up: bool = False):
+    """The sim's world and the controller, one tick at a time, no wire and no latency."""
+    world = SimWorld(cfg, seed)
+    ctl = GuidanceController(cfg, world.prior())
+    if warm_up:
+        ctl.warm_up(world.uav.as_array())
+        world.warm_up()
+    ctl.start(0.0)
+    errors = []
+    for i in range(int(round(cfg.scenario.duration_s / world.dt_s))):
+        t = world.t_s
+        if world.frame_due():
+            frame, _, _ = world.observe()
+            assert ctl.add_frame(frame)
+        if i % world.step_ticks == 0:
+            means, _ = ctl.estimate(t)
+            errors.append(np.hypot(*(means[:, :2] - world.targets[:, :2]).T))
+        if t >= ctl.next_plan_s - 1e-9:
+            ctl.make_plan(t, world.uav.as_array())
+        world.advance(*ctl.control_at(t))
+    return world, float(np.mean(errors))
+
+
+@pytest.mark.parametrize("n_targets,frame_period_s", [(1, 2.0), (2, 2.0), (1, 0.5)])
+def test_lockstep_is_run_mission_exactly(n_targets, frame_period_s):
+    """Same scenario draws, same frame draws, same order of events: the same floats."""
+    cfg = _cfg(scenario={"n_targets": n_targets}, camera={"frame_period_s": frame_period_s})
+    world, err = lockstep(cfg, seed=3, warm_up=frame_period_s == 2.0 and n_targets == 1)
+    ref = run_mission(cfg, 3)
+    assert world.battery.energy_wh == ref.energy_wh
+    assert world.observed_pct == ref.observed_pct
+    assert err == pytest.approx(ref.error_m_mean, rel=1e-12)
+
+
+def test_frames_per_step_counts_the_last_step():
+    cfg = _cfg(camera={"frame_period_s": 0.5})
+    ctl = GuidanceController(cfg, Prior.diffuse(cfg))
+    ctl.start(0.0)
+    fp = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [-1.0, 1.0]]) * 1e4
+    empty = (np.zeros((0, 2)), np.zeros((0, 2, 2)), fp)
+    assert ctl.frames_per_step(0.0) == 4                 # nothing yet: T / configured period
+    for k in range(9):                                   # 0, 0.5, ..., 4.0
+        ctl.add_frame(Frame(0.5 * k, *empty))
+    assert ctl.frames_per_step(4.0) == 4                 # (2, 4]: 2.5, 3, 3.5, 4
+    assert ctl.camera_period_s() == 0.5
+    assert not ctl.wait_for(4.0) and ctl.wait_for(4.5) and not ctl.wait_for(4.25)
+
+
+def test_control_index_follows_the_plan_steps():
+    cfg = _cfg()
+    ctl = GuidanceController(cfg, Prior.diffuse(cfg))
+    ctl.start(10.0)
+    assert ctl.control_at(10.0) is None
+    plan = ctl.make_plan(10.0, np.array([0.0, 0.0, 20.0, 0.0]))
+    c = plan.controls
+    assert ctl.next_plan_s == 14.0
+    assert ctl.control_at(10.0) == tuple(c[0]) and ctl.control_at(11.99) == tuple(c[0])
+    assert ctl.control_at(12.0) == tuple(c[1])
+    assert ctl.control_at(100.0) == tuple(c[-1])         # past the horizon: the last one
+    assert ctl.skip_to(13.0) == 0
+    assert ctl.skip_to(23.0) == 2 and ctl.next_plan_s == 22.0
+
+
+def test_restart_counts_and_resets_the_schedule():
+    cfg = _cfg()
+    ctl = GuidanceController(cfg, Prior.diffuse(cfg))
+    ctl.start(0.0)
+    ctl.make_plan(0.0, np.array([0.0, 0.0, 20.0, 0.0]))
+    ctl.start(50.0, boot_zero_s=50.0)
+    assert ctl.restarts == 1 and ctl.plan is None and ctl.next_plan_s == 50.0
+    assert ctl.tracker.t_s == 50.0                      # the prior holds at boot time 0
+
+
+def test_cue_round_trip_and_errors(tmp_path):
+    cfg = _cfg(scenario={"n_targets": 2})
+    prior = SimWorld(cfg, 1).prior()
+    path = tmp_path / "cue.yaml"
+    prior.save(path)
+    back = Prior.from_file(path)
+    np.testing.assert_array_equal(back.means, prior.means)
+    np.testing.assert_array_equal(back.covs, prior.covs)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("targets: [{mean: [0, 0, 0], cov: [[1]]}]")
+    with pytest.raises(CueError, match="means must be"):
+        Prior.from_file(bad)
+    bad.write_text("targets: [{mean: [0, 0, 0, 0], cov: [[1,0,0,0],[0,-1,0,0],[0,0,1,0],"
+                   "[0,0,0,1]]}]")
+    with pytest.raises(CueError, match="positive definite"):
+        Prior.from_file(bad)
+    with pytest.raises(CueError, match="cannot read"):
+        Prior.from_file(tmp_path / "missing.yaml")
+    with pytest.raises(CueError, match="n_targets"):
+        GuidanceController(_cfg(), prior)
+
+
+def test_diffuse_prior_is_the_spawn_disc():
+    cfg = _cfg(scenario={"n_targets": 2})
+    p = Prior.diffuse(cfg)
+    assert p.means.shape == (2, 4) and np.all(p.means == 0.0)
+    assert p.covs[0, 0, 0] == cfg.scenario.target_spawn_radius_m ** 2
+
+
+# ---- the thrust model ----------------------------------------------------------------------
+def test_thrust_round_trip_and_envelope():
+    model = ThrustModel(16.0, 25.0, 2.0)
+    for v in np.linspace(16.0, 25.0, 7):
+        for a in np.linspace(-2.0, 2.0, 9):
+            t = model.throttle(a, v)
+            assert 0.0 <= t <= 1.0
+            assert model.accel(t, v) == pytest.approx(a, abs=1e-12)
+    assert model.throttle(-2.0, 16.0) == pytest.approx(0.0, abs=1e-12)   # the corners
+    assert model.throttle(2.0, 25.0) == pytest.approx(1.0, abs=1e-12)
+    assert model.throttle(0.0, 20.5) == pytest.approx(0.5)               # trim mid-range
+    assert model.accel_per_throttle_m_s2 == pytest.approx(2.0 / 0.35)
+    assert model.accel(1.0, 16.0) == 2.0 and model.accel(0.0, 25.0) == -2.0  # clipped
+
+
+def test_thrust_model_refuses_nonsense():
+    with pytest.raises(ValueError):
+        ThrustModel(16.0, 25.0, 2.0, trim_lo=0.7, trim_hi=0.6)
+    with pytest.raises(ValueError):
+        ThrustModel(16.0, 25.0, 0.0)
+    assert math.isclose(ThrustModel.from_config(_cfg()).max_accel_m_s2, 2.0)
