@@ -1,0 +1,379 @@
+"""``guidance sitl``: the sim vehicle and the daemon over loopback, one mission, one report.
+
+    guidance sitl [--scenario FILE] [--seed N] [--speedup X] [--duration S] [--report DIR]
+                  [--json]
+
+Defaults: one target at 500 m, burn ratio 1:5, 400 s, speedup 20 (``default_config``). Both
+run as child processes of this one (``sys.executable -m sim_vehicle.cli`` and
+``-m guidance.daemon``) on a free loopback UDP port, the daemon listening as in the SPEC and the
+sim sending to it; the sim starts its clock when it hears the daemon, flies ``duration`` seconds
+of vehicle time and exits; then the daemon is stopped (SIGTERM) and both records are read.
+
+The report directory gets: ``summary.json`` (the SPEC's keys and more), ``trajectory.png``
+(UAV path, true and estimated target paths, the footprint of each frame with a detection),
+``daemon.tlog`` (every message the daemon received and sent; ``mavlogdump.py`` reads it),
+the two records (``sim.json``: truth; ``daemon.json``: plans, estimates, counters), both logs,
+the configuration and the cue the daemon was given. Waits are bounded: a run that does not
+finish within its wall-clock backstop is killed and raises ``SitlTimeout``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+
+EXIT_BAD_INPUT = 2
+DEFAULT_SPEEDUP = 20.0
+DEFAULT_REPORT_DIR = "sitl_report"
+LOST_WINDOW_S = 100.0
+STARTUP_ALLOWANCE_S = 60.0       # wall seconds for two interpreters to start and find each other
+STOP_GRACE_S = 10.0
+
+
+class SitlTimeout(TimeoutError):
+    """A SITL run that did not finish within its wall-clock backstop."""
+
+
+class SitlFailed(RuntimeError):
+    """A child process failed; the message has the tail of its log."""
+
+
+def default_config() -> Config:
+    """One target at 500 m, ratio 1:5 (lambda1 = 1, lambda2 = 5), 400 s."""
+    return with_overrides(config_from_dict({}), {"planner.lambda2": 5.0})
+
+
+@dataclass
+class Children:
+    sim: subprocess.Popen
+    daemon: subprocess.Popen
+    port: int
+
+
+def _python(module: str, *args) -> list[str]:
+    return [sys.executable, "-m", module, *map(str, args)]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["MAVLINK20"] = "1"
+    here = str(Path(__file__).resolve().parent.parent)      # run from a checkout, too
+    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
+          daemon_args=(), port: int | None = None) -> Children:
+    """Write the configuration and the cue into ``report``, start the daemon, then the sim."""
+    from bridge.link import free_udp_port
+    from sim_vehicle.vehicle import SimWorld
+
+    report.mkdir(parents=True, exist_ok=True)
+    cfg_path, cue_path = report / "config.yaml", report / "cue.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    SimWorld(cfg, seed).prior().save(cue_path)
+    port = port or free_udp_port()
+    env = _env()
+    daemon = subprocess.Popen(
+        _python("guidance.daemon", "--mavlink", f"udpin:127.0.0.1:{port}", "--config", cfg_path,
+                "--cue", cue_path, "--tlog", report / "daemon.tlog",
+                "--record", report / "daemon.json", *daemon_args),
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        stderr=open(report / "daemon.log", "wb"), env=env)
+    sim = subprocess.Popen(
+        _python("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--scenario",
+                cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
+                cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
+                STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        stderr=open(report / "sim.log", "wb"), env=env)
+    return Children(sim, daemon, port)
+
+
+def stop_process(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> int:
+    """SIGTERM, then SIGKILL after ``grace_s``; the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(grace_s)
+    return proc.returncode
+
+
+def _tail(path: Path, n: int = 5) -> str:
+    try:
+        return " | ".join(path.read_text(errors="replace").strip().splitlines()[-n:])
+    except OSError:
+        return "(no log)"
+
+
+def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, sim_args=(),
+        daemon_args=(), backstop_s: float | None = None) -> dict:
+    """One mission: start both, wait for the sim to finish, stop the daemon, summarise."""
+    duration = cfg.scenario.duration_s
+    backstop_s = backstop_s or 3.0 * duration / speedup + STARTUP_ALLOWANCE_S
+    t0 = time.monotonic()
+    kids = start(cfg, seed, speedup, report, sim_args=sim_args, daemon_args=daemon_args)
+    try:
+        _wait(kids, report, t0 + backstop_s, progress)
+    finally:
+        stop_process(kids.sim)
+        daemon_code = stop_process(kids.daemon)
+    if kids.sim.returncode != 0:
+        raise SitlFailed(f"sim-vehicle exited with {kids.sim.returncode}: "
+                         f"{_tail(report / 'sim.log')}")
+    if daemon_code not in (0, -signal.SIGTERM):
+        raise SitlFailed(f"the daemon exited with {daemon_code}: {_tail(report / 'daemon.log')}")
+    summary = summarise(json.loads((report / "sim.json").read_text()),
+                        json.loads((report / "daemon.json").read_text()), speedup)
+    summary["wall_s"] = time.monotonic() - t0
+    summary["report"] = str(report)
+    (report / "summary.json").write_text(json.dumps(_finite(summary), indent=1))
+    return summary
+
+
+def _wait(kids: Children, report: Path, backstop: float, progress) -> None:
+    seen = 0
+    while kids.sim.poll() is None:
+        if kids.daemon.poll() is not None:
+            raise SitlFailed(f"the daemon exited early with {kids.daemon.returncode}: "
+                             f"{_tail(report / 'daemon.log')}")
+        if time.monotonic() > backstop:
+            kids.sim.kill()
+            kids.daemon.kill()
+            raise SitlTimeout(f"the mission did not finish within its {backstop:.0f} s "
+                              f"wall-clock backstop; logs in {report}")
+        if progress is not None:
+            lines = (report / "sim.log").read_text(errors="replace").splitlines()
+            for line in lines[seen:]:
+                progress(line)
+            seen = len(lines)
+        time.sleep(0.2)
+
+
+def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
+    """The SPEC's summary keys (and more) from the sim's truth and the daemon's record."""
+    s, d = sim["summary"], daemon["summary"]
+    truth = {round(st["t_s"], 3): np.array(st["targets"])[:, :2] for st in sim["steps"]}
+    errs = []
+    for smp in daemon["samples"]:
+        t = round(smp["boot_s"], 3)
+        if t in truth:
+            errs.append(np.hypot(*(np.array(smp["means"]) - truth[t]).T))
+    per_target = np.mean(errs, axis=0) if errs else np.full(len(s["detections"]), np.nan)
+    end = s["t_s"]
+    last_seen = np.full(len(s["detections"]), -np.inf)
+    for f in sim["frames"]:
+        last_seen[np.array(f["detected"], dtype=bool)] = f["t_s"]
+    link = d["link"]
+    return {
+        "duration_s": s["t_s"], "speedup": speedup, "energy_wh": s["energy_wh"],
+        "error_m_mean": float(np.mean(per_target)),
+        "observed_pct": s["observed_pct"],
+        "commands_sent": d["commands_sent"], "plans": d["plans"],
+        "plan_ms_median": d["plan_ms_median"], "deadline_misses": d["deadline_misses"],
+        # beyond the SPEC's keys
+        "seed": s["seed"], "n_targets": len(s["detections"]),
+        "error_m_per_target": [float(e) for e in per_target],
+        "error_samples": len(errs),
+        "all_observed": bool(all(n > 0 for n in s["detections"])),
+        "lost_at_end": bool(np.any(last_seen < end - LOST_WINDOW_S)),
+        "plan_ms_max": d["plan_ms_max"], "plan_latency_s_median": d["plan_latency_s_median"],
+        "plan_latency_s_max": d["plan_latency_s_max"], "plan_deadline_s": d["plan_deadline_s"],
+        "energy_reported_wh": d["energy_reported_wh"], "frames": s["frames"],
+        "frames_tracked": d["frames"], "loiter_entries": s["loiter_entries"],
+        "sim_stalls": s["stalls"], "skipped_plans": d["skipped_plans"],
+        "stale_events": d["stale_events"], "tracker_restarts": d["tracker_restarts"],
+        "rejected_fields": d["rejected_fields"],
+        "link_bad": {k: link[k] for k in ("bad_data", "truncated", "bad_signature",
+                                          "unknown_id", "foreign_system", "not_for_us")},
+    }
+
+
+def _finite(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def plot(report: Path) -> Path:
+    """trajectory.png: map view (east right, north up) of the UAV, the targets and the looks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sim = json.loads((report / "sim.json").read_text())
+    daemon = json.loads((report / "daemon.json").read_text())
+    path = np.array(sim["path"])                           # (n, 3) t, north, east
+    truth = np.array([st["targets"] for st in sim["steps"]])   # (n_steps, n_t, 4)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    for f in sim["frames"]:
+        if any(f["detected"]):
+            fp = np.array(f["footprint_ne_m"] + f["footprint_ne_m"][:1])
+            ax.fill(fp[:, 1], fp[:, 0], color="tab:green", alpha=0.06, lw=0)
+            ax.plot(fp[:, 1], fp[:, 0], color="tab:green", alpha=0.25, lw=0.5)
+    ax.plot(path[:, 2], path[:, 1], color="tab:blue", lw=1.0, label="UAV")
+    ax.plot(path[0, 2], path[0, 1], "o", color="tab:blue")
+    colours = ["tab:red", "tab:purple", "tab:orange", "tab:brown"]
+    est = [np.array(s["means"]) for s in daemon["samples"]]
+    for i in range(truth.shape[1]):
+        c = colours[i % len(colours)]
+        ax.plot(truth[:, i, 1], truth[:, i, 0], color=c, lw=2.0, label=f"target {i} true")
+        if est:
+            e = np.array([m[i] for m in est])
+            ax.plot(e[:, 1], e[:, 0], ".", color=c, ms=3, alpha=0.7,
+                    label=f"target {i} estimated")
+    ax.plot([], [], color="tab:green", alpha=0.4, label="footprint of a detection")
+    s = sim["summary"]
+    ax.set_title(f"SITL seed {s['seed']}: {s['t_s']:.0f} s, {s['energy_wh']:.2f} Wh, observed "
+                 + ", ".join(f"{p:.0f}" for p in s["observed_pct"]) + " %")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    out = report / "trajectory.png"
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+# ---- the command ----------------------------------------------------------------------------
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {v}")
+    return v
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return v
+
+
+class _BadInput(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise _BadInput(f"{self.prog}: {message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="guidance sitl", description="Fly one mission with the bundled sim "
+                "vehicle and the guidance daemon over loopback MAVLink, and write a report.")
+    p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: one target "
+                   "at 500 m, ratio 1:5, 400 s)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="scenario seed (default 0)")
+    p.add_argument("--speedup", type=_positive, default=DEFAULT_SPEEDUP, metavar="X",
+                   help=f"vehicle time runs X times wall time (default {DEFAULT_SPEEDUP:g})")
+    p.add_argument("--duration", type=_positive, metavar="S",
+                   help="vehicle seconds (default: the scenario's duration_s)")
+    p.add_argument("--report", default=DEFAULT_REPORT_DIR, metavar="DIR",
+                   help=f"report directory (default ./{DEFAULT_REPORT_DIR})")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object "
+                                                       "on the last line")
+    return p
+
+
+def resolve(scenario: str | None, duration_s: float | None) -> Config:
+    cfg = load_config(scenario) if scenario else default_config()
+    if duration_s is not None:
+        cfg = with_overrides(cfg, {"scenario.duration_s": float(duration_s)})
+    return cfg
+
+
+def run(scenario: str | None, seed: int, speedup: float, duration_s: float | None,
+        report: str, as_json: bool) -> int:
+    """``guidance sitl`` with parsed arguments (also called by ``guidance.cli``)."""
+    try:
+        cfg = resolve(scenario, duration_s)
+    except ConfigError as e:
+        msg = str(e)
+        if scenario and not msg.startswith(scenario):
+            msg = f"{scenario}: {msg}"
+        print(f"guidance sitl: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(report)
+    sc = cfg.scenario
+    print(f"sitl: {sc.n_targets} target(s) at {sc.altitude_m:g} m, ratio "
+          f"{cfg.planner.lambda1:g}:{cfg.planner.lambda2:g}, {sc.duration_s:g} s at "
+          f"{speedup:g}x, seed {seed}; report in {out}", file=sys.stderr)
+    try:
+        summary = fly(cfg, seed, speedup, out,
+                      progress=lambda line: print(f"  {line}", file=sys.stderr))
+    except (SitlTimeout, SitlFailed) as e:
+        print(f"guidance sitl: {e}", file=sys.stderr)
+        return 1
+    try:
+        png = plot(out)
+    except ImportError:
+        png = None
+        print("guidance sitl: matplotlib is not installed (pip install 'fovtrack[plots]'): no "
+              "trajectory plot", file=sys.stderr)
+    obs = ", ".join(f"{p:.0f}" for p in summary["observed_pct"])
+    print(f"sitl: seed {seed}, {summary['duration_s']:.0f} s at {speedup:g}x in "
+          f"{summary['wall_s']:.1f} s wall")
+    print(f"  energy          {summary['energy_wh']:.2f} Wh")
+    print(f"  location error  {summary['error_m_mean']:.1f} m mean")
+    print(f"  observed        {obs} % of frames (per target)")
+    print(f"  plans           {summary['plans']}, {summary['plan_ms_median']:.2f} ms median, "
+          f"{summary['deadline_misses']} late (deadline {summary['plan_deadline_s']:g} s)")
+    print(f"  commands sent   {summary['commands_sent']}")
+    print(f"  report          {out / 'summary.json'}"
+          + (f", {png}" if png else "") + f", {out / 'daemon.tlog'}")
+    if as_json:
+        keys = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
+                "commands_sent", "plans", "plan_ms_median", "deadline_misses")
+        print(json.dumps(_finite({k: summary[k] for k in keys} | summary), allow_nan=False),
+              flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    import bridge
+
+    bridge.enable_mavlink2()
+    try:
+        a = build_parser().parse_args(argv)
+    except _BadInput as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return run(a.scenario, a.seed, a.speedup, a.duration, a.report, a.json)
+    except KeyboardInterrupt:
+        print("guidance sitl: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

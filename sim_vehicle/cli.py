@@ -1,0 +1,156 @@
+"""``sim-vehicle``: the bundled simulated fixed-wing vehicle, its targets and camera, over MAVLink.
+
+    sim-vehicle --mavlink URL [--scenario FILE] [--seed N] [--speedup X] [--out URL ...]
+                [--signing-key FILE] [--duration S] [--start any|controller|now]
+                [--cue-out FILE] [--record FILE]
+
+``--scenario FILE`` is a configuration YAML (``configs/default.yaml`` shows every key; the
+sim uses the scenario, uav, camera and origin sections). ``--cue-out`` writes the scenario's
+initial tracks, the prior the daemon's tracker needs (``guidance --mavlink URL --cue FILE``);
+``--record`` writes the truth (UAV path, targets, frames, energy, counters) as JSON at the end.
+Bad input is one line on standard error and exit code 2; SIGINT/SIGTERM stop the vehicle
+cleanly (the record is still written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+
+import bridge
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise SystemExit(_fail(f"{self.prog}: {message} (see --help)"))
+
+
+def _fail(text: str) -> int:
+    print(text, file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {v}")
+    return v
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
+    return v
+
+
+def _nonneg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="sim-vehicle", description="Simulated fixed-wing UAV, ground targets and a "
+                "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
+    p.add_argument("--mavlink", required=True, metavar="URL",
+                   help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
+                        "daemon listens)")
+    p.add_argument("--out", action="append", default=[], metavar="URL",
+                   help="another output (a ground station), e.g. udpout:127.0.0.1:14551; "
+                        "repeatable")
+    p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: the "
+                                                      "built-in defaults)")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="scenario seed (default 0)")
+    p.add_argument("--speedup", type=_positive, default=1.0, metavar="X",
+                   help="vehicle time runs X times wall time (default 1)")
+    p.add_argument("--duration", type=_nonneg, metavar="S",
+                   help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
+                        "duration_s)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key: 32 raw bytes, or a passphrase (SHA-256, as "
+                        "MAVProxy); unsigned and wrongly signed commands are then refused")
+    p.add_argument("--start", choices=("any", "controller", "now"), default="any",
+                   help="start the clock on the first peer heartbeat (any, default), on an "
+                        "onboard controller's, or now")
+    p.add_argument("--start-timeout", type=_positive, metavar="S",
+                   help="give up (exit 1) if no peer is heard within S wall seconds")
+    p.add_argument("--loiter-bank-deg", type=_nonneg, default=20.0, metavar="DEG",
+                   help="bank of the loiter after the 3 s attitude-target timeout (default 20)")
+    p.add_argument("--cue-out", metavar="FILE", help="write the scenario's initial tracks "
+                                                     "(the daemon's --cue) and go on")
+    p.add_argument("--record", metavar="FILE", help="write the run's truth as JSON at the end")
+    p.add_argument("--quiet", action="store_true", help="log warnings only")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    bridge.enable_mavlink2()
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else EXIT_BAD_INPUT
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(name)s: %(message)s", stream=sys.stderr)
+
+    from bridge.link import LinkError
+    from bridge.signing import SigningKeyError, load_key
+    from guidance.config import ConfigError, config_from_dict, load_config
+    from sim_vehicle.server import SimServer, SimSettings, StartTimeout
+
+    try:
+        cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
+        key = load_key(args.signing_key) if args.signing_key else None
+        duration = cfg.scenario.duration_s if args.duration is None else (args.duration or None)
+        if args.loiter_bank_deg > cfg.uav.max_bank_deg:
+            raise ConfigError(f"--loiter-bank-deg: must be <= uav.max_bank_deg "
+                              f"({cfg.uav.max_bank_deg:g}), got {args.loiter_bank_deg:g}")
+        settings = SimSettings(speedup=args.speedup, duration_s=duration, start=args.start,
+                               start_timeout_s=args.start_timeout,
+                               loiter_bank_deg=args.loiter_bank_deg)
+        server = SimServer(cfg, args.seed, args.mavlink, outs=tuple(args.out),
+                           settings=settings, signing_key=key)
+    except (ConfigError, SigningKeyError, LinkError, ValueError) as e:
+        where = f"{args.scenario}: " if args.scenario and isinstance(e, ConfigError) \
+            and not str(e).startswith(str(args.scenario)) else ""
+        return _fail(f"sim-vehicle: {where}{e}")
+    if args.cue_out:
+        server.world.prior().save(args.cue_out)
+
+    def _stop(signum, frame):
+        server.stop()
+
+    signal.signal(signal.SIGTERM, _stop)
+    code = 0
+    try:
+        server.run()
+    except KeyboardInterrupt:
+        logging.getLogger("sim-vehicle").info("interrupted")
+        code = 130
+    except StartTimeout as e:
+        print(f"sim-vehicle: {e}", file=sys.stderr)
+        code = 1
+    finally:
+        if args.record:
+            server.write_record(args.record)
+        server.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

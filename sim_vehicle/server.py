@@ -1,0 +1,485 @@
+"""The sim vehicle's MAVLink loop: the world at 50 Hz of vehicle time, paced at ``--speedup``.
+
+One loop, as the SPEC draws it: receive (with the next tick's wall deadline), decode, step the
+core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt``:
+
+1. telemetry that is due at ``t`` (state at ``t``): HEARTBEAT 1 Hz, ATTITUDE 20 Hz,
+   GLOBAL_POSITION_INT and LOCAL_POSITION_NED 10 Hz, VFR_HUD 4 Hz, SYS_STATUS 1 Hz,
+   BATTERY_STATUS 2 Hz, SYSTEM_TIME 1 Hz, HOME_POSITION 0.1 Hz (rates in vehicle time, changed
+   with MAV_CMD_SET_MESSAGE_INTERVAL), on every output;
+2. the camera frame when one is due: DETECTION_FRAME then its DETECTIONs, sent by the camera
+   component (MAV_COMP_ID_CAMERA) of our system;
+3. the control for the tick (``Autopilot``: the held attitude target, or the loiter after 3 s
+   without one) and the step.
+
+Commands from any output are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG with a COMMAND_ACK
+for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTERVAL,
+DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
+anything else UNSUPPORTED). Ground-station handshakes: PARAM_REQUEST_LIST / _READ / PARAM_SET
+are answered from a small read-only parameter table, the mission protocol with an empty
+mission. A field that is NaN or out of range (``bridge.codec.FieldError``) drops its message and
+is counted; with a signing key, the links drop and count unsigned and badly signed frames.
+
+Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
+arrives (a daemon or a ground station), so a slow-starting daemon does not miss the start of
+the mission; ``"controller"`` waits for an onboard controller; ``"now"`` starts at once.
+Pacing: tick ``i`` is due at ``wall0 + i dt / speedup``; a loop that falls more than
+``MAX_LAG_S`` of wall time behind (the process was paused or starved) re-anchors instead of
+racing to catch up, and counts a stall.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from bridge import codec
+from bridge.link import Link
+from bridge.signing import Signing
+from guidance.config import Config
+from guidance.thrust import ThrustModel
+from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, SimWorld
+
+log = logging.getLogger("sim-vehicle")
+
+SYSID = 1
+MAX_LAG_S = 0.05
+WAIT_HEARTBEAT_S = 0.5                 # heartbeat period (wall) while waiting to start
+RECORD_PATH_EVERY_TICKS = 25           # the UAV path in the record: every 0.5 s
+# common.xml numbers the codec does not name
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_MISSION_UNSUPPORTED = 3
+FIRMWARE_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255     # 0.1.0 official
+# Telemetry and its default period in microseconds of vehicle time (SPEC, "Vehicle to daemon")
+DEFAULT_PERIOD_US = {
+    "HEARTBEAT": 1_000_000, "ATTITUDE": 50_000, "GLOBAL_POSITION_INT": 100_000,
+    "LOCAL_POSITION_NED": 100_000, "VFR_HUD": 250_000, "SYS_STATUS": 1_000_000,
+    "BATTERY_STATUS": 500_000, "SYSTEM_TIME": 1_000_000, "HOME_POSITION": 10_000_000,
+}
+STREAMS_BY_ID = {codec.MSG_ID[name]: name for name in DEFAULT_PERIOD_US}
+CAPABILITIES = (codec.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | codec.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
+
+
+class StartTimeout(TimeoutError):
+    """No peer was heard within the start wait."""
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    speedup: float = 1.0
+    duration_s: float | None = None          # vehicle seconds; None: until stopped
+    start: str = "any"                       # any | controller | now
+    start_timeout_s: float | None = None     # wall seconds to wait for a peer; None: forever
+    attitude_timeout_s: float = 3.0
+    loiter_bank_deg: float = 20.0
+    progress_every_s: float = 50.0           # vehicle seconds between progress lines
+
+    def __post_init__(self):
+        if not (math.isfinite(self.speedup) and self.speedup > 0):
+            raise ValueError(f"speedup must be a positive number, got {self.speedup}")
+        if self.start not in ("any", "controller", "now"):
+            raise ValueError(f"start must be any, controller or now, got {self.start!r}")
+        if self.duration_s is not None and not self.duration_s > 0:
+            raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
+
+
+@dataclass
+class SimCounters:
+    ticks: int = 0
+    stalls: int = 0                  # pacing re-anchored after falling > MAX_LAG_S behind
+    max_lag_s: float = 0.0
+    rejected_fields: dict = field(default_factory=dict)   # message type -> count
+    commands: dict = field(default_factory=dict)          # MAV_CMD id -> count
+    handshakes: dict = field(default_factory=dict)        # message type -> count
+    ignored: dict = field(default_factory=dict)           # message type -> count
+
+
+def _bump(d: dict, key) -> None:
+    d[key] = d.get(key, 0) + 1
+
+
+class SimServer:
+    """The sim vehicle on one primary link and any number of extra outputs."""
+
+    def __init__(self, cfg: Config, seed: int, url: str, *, outs: tuple[str, ...] = (),
+                 settings: SimSettings | None = None, signing_key: bytes | None = None,
+                 clock=time.monotonic):
+        self.cfg = cfg
+        self.seed = seed
+        self.settings = settings = settings or SimSettings()
+        self.clock = clock
+        self.world = SimWorld(cfg, seed)
+        self.autopilot = Autopilot(cfg, ThrustModel.from_config(cfg),
+                                   attitude_timeout_s=settings.attitude_timeout_s,
+                                   loiter_bank_rad=math.radians(settings.loiter_bank_deg))
+        self.origin = codec.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
+                                      cfg.origin.alt_amsl_m)
+        self.counters = SimCounters()
+        self.period_us = dict(DEFAULT_PERIOD_US)
+        self.next_due_us = {name: 0 for name in self.period_us}
+        self.links: list[Link] = []
+        self.cameras: list[Link] = []
+        self.params = self._param_table()
+        self._throttle = ThrustModel.from_config(cfg).trim(self.world.uav.speed_m_s)
+        self._accel = 0.0
+        self._stop = False
+        self._peers: set = set()
+        self._last_progress_s = 0.0
+        self.record = {"path": [], "steps": [], "frames": []}
+        self.started_wall: float | None = None
+        for u in (url, *outs):
+            sign = Signing(signing_key) if signing_key is not None else None
+            self.links.append(Link(u, source_system=SYSID,
+                                   source_component=codec.MAV_COMP_ID_AUTOPILOT1, signing=sign))
+            if _outgoing(u):
+                sign = Signing(signing_key) if signing_key is not None else None
+                self.cameras.append(Link(u, source_system=SYSID,
+                                         source_component=codec.MAV_COMP_ID_CAMERA, signing=sign))
+        if not self.cameras:
+            log.warning("no outgoing URL: camera frames go out as the autopilot component")
+
+    # ---- the loop -----------------------------------------------------------------------
+    def stop(self) -> None:
+        self._stop = True
+
+    def run(self) -> None:
+        """Fly until ``duration_s`` of vehicle time or ``stop()``."""
+        self.world.warm_up()
+        for name in self.period_us:
+            self._telemetry(name, 0.0)
+        self._wait_for_start()
+        st, w = self.settings, self.world
+        tick_wall_s = w.dt_s / st.speedup
+        self.started_wall = wall0 = self.clock()
+        tick0 = w.tick
+        n_end = None if st.duration_s is None else int(round(st.duration_s / w.dt_s))
+        log.info("flying: %g x real time, %s", st.speedup,
+                 "no time limit" if n_end is None else f"{st.duration_s:g} s of vehicle time")
+        while not self._stop and (n_end is None or w.tick < n_end):
+            self._poll_all()
+            self._tick()
+            due = wall0 + (w.tick - tick0) * tick_wall_s
+            lag = self.clock() - due
+            if lag > MAX_LAG_S:
+                self.counters.stalls += 1
+                log.info("t=%.2f s: %.2f s of wall time behind, re-anchoring the pacing",
+                         w.t_s, lag)
+                wall0, tick0 = self.clock(), w.tick
+                continue
+            self.counters.max_lag_s = max(self.counters.max_lag_s, lag)
+            self._wait_until(due)
+        log.info("stopped at t=%.2f s: energy %.3f Wh, observed %s %% of %d frames",
+                 w.t_s, w.battery.energy_wh, ", ".join(f"{p:.1f}" for p in w.observed_pct),
+                 w.frames)
+
+    def _wait_for_start(self) -> None:
+        mode = self.settings.start
+        if mode == "now":
+            return
+        log.info("waiting for %s heartbeat before starting the clock",
+                 "an onboard controller's" if mode == "controller" else "a peer's")
+        limit = self.settings.start_timeout_s
+        give_up = None if limit is None else self.clock() + limit
+        next_hb = self.clock()
+        while not self._stop:
+            now = self.clock()
+            if now >= next_hb:
+                self._send_heartbeats()
+                next_hb = now + WAIT_HEARTBEAT_S
+            if give_up is not None and now >= give_up:
+                raise StartTimeout(f"no peer heartbeat within {limit:g} s")
+            if self._ready_to_start(mode):
+                return
+            self._wait_until(min(next_hb, give_up or next_hb))
+
+    def _ready_to_start(self, mode: str) -> bool:
+        if mode == "any":
+            return bool(self._peers)
+        return any(t == codec.MAV_TYPE_ONBOARD_CONTROLLER for (_, _, t) in self._peers)
+
+    def _wait_until(self, deadline_s: float) -> None:
+        primary = self.links[0]
+        while True:
+            msg = primary.recv(deadline_s)
+            if msg is None:
+                break
+            self._handle(msg, primary)
+        self._poll_all(skip_primary=True)
+
+    def _poll_all(self, skip_primary: bool = False) -> None:
+        now = self.clock()
+        for link in self.links[1:] if skip_primary else self.links:
+            while (msg := link.recv(now)) is not None:
+                self._handle(msg, link)
+        for cam in self.cameras:              # the camera takes no commands: drain only
+            while cam.recv(now) is not None:
+                pass
+
+    # ---- one tick -----------------------------------------------------------------------
+    def _tick(self) -> None:
+        w, ap = self.world, self.autopilot
+        t = w.t_s
+        tick_us = w.tick * round(w.dt_s * 1e6)
+        for name, period in self.period_us.items():
+            if period is not None and tick_us >= self.next_due_us[name]:
+                self._send_all(self._telemetry(name, t))
+                nxt = self.next_due_us[name] + period
+                self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
+                if name == "HEARTBEAT" and self.cameras:
+                    self._send_camera([_camera_heartbeat()])
+        if w.frame_due():
+            frame, detected, seq = w.observe()
+            u = w.uav
+            self._send_camera(codec.encode_frame(frame, seq, u.north_m, u.east_m, w.altitude_m,
+                                                 u.bank_rad, 0.0, u.heading_rad))
+            self.record["frames"].append({"t_s": t, "detected": detected.tolist(),
+                                          "footprint_ne_m": frame.footprint_ne_m.tolist()})
+        if w.tick % w.step_ticks == 0:
+            self.record["steps"].append({"t_s": t, "uav": _uav_list(w.uav),
+                                         "targets": w.targets.tolist()})
+        if w.tick % RECORD_PATH_EVERY_TICKS == 0:
+            self.record["path"].append([t, w.uav.north_m, w.uav.east_m])
+        accel, bank, changed = ap.control(t, w.uav.speed_m_s)
+        if changed:
+            if ap.loitering:
+                why = "LOITER mode" if ap.mode == LOITER else \
+                    f"no attitude target for {ap.attitude_timeout_s:g} s"
+                log.info("t=%.2f s: %s, loitering at %.0f deg bank", t, why,
+                         math.degrees(ap.loiter_bank_rad))
+            else:
+                log.info("t=%.2f s: attitude targets again, leaving the loiter", t)
+        self._accel = accel
+        self._throttle = ap.throttle_now(accel, w.uav.speed_m_s)
+        w.advance(accel, bank)
+        self.counters.ticks += 1
+        if w.t_s - self._last_progress_s >= self.settings.progress_every_s - 1e-9:
+            self._last_progress_s = w.t_s
+            log.info("t=%.0f s: energy %.2f Wh, observed %s %%, %s", w.t_s,
+                     w.battery.energy_wh, ", ".join(f"{p:.0f}" for p in w.observed_pct),
+                     "loitering" if ap.loitering else "guided")
+
+    def _telemetry(self, name: str, t: float) -> list:
+        w, u = self.world, self.world.uav
+        alt_amsl = self.origin.alt_amsl_m + w.altitude_m
+        vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(u.heading_rad)
+        hdg_deg = math.degrees(u.heading_rad) % 360.0
+        b = w.battery
+        if name == "HEARTBEAT":
+            return [self._heartbeat()]
+        if name == "ATTITUDE":
+            yaw_rate = 9.80665 * math.tan(u.bank_rad) / u.speed_m_s      # g tan(phi) / V
+            return [codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad, 0.0, 0.0,
+                                          yaw_rate)]
+        if name == "GLOBAL_POSITION_INT":
+            lat, lon, _ = self.origin.to_geodetic(u.north_m, u.east_m, -w.altitude_m)
+            return [codec.encode_global_position_int(t, lat, lon, alt_amsl, w.altitude_m, vn,
+                                                     ve, 0.0, hdg_deg)]
+        if name == "LOCAL_POSITION_NED":
+            return [codec.encode_local_position_ned(t, u.north_m, u.east_m, -w.altitude_m, vn,
+                                                    ve, 0.0)]
+        if name == "VFR_HUD":
+            return [codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s, hdg_deg, self._throttle,
+                                         alt_amsl, 0.0)]
+        if name == "SYS_STATUS":
+            return [codec.encode_sys_status(b.voltage_v, b.current_a, b.remaining_pct)]
+        if name == "BATTERY_STATUS":
+            return [codec.encode_battery_status(b.energy_wh, b.current_a, b.consumed_mah,
+                                                b.voltage_v, b.remaining_pct)]
+        if name == "SYSTEM_TIME":
+            return [codec.encode_system_time(None, t)]
+        if name == "HOME_POSITION":
+            o = self.origin
+            return [codec.encode_home_position(o.lat_deg, o.lon_deg, o.alt_amsl_m,
+                                               time_boot_s=t)]
+        raise KeyError(name)
+
+    def _heartbeat(self):
+        ap = self.autopilot
+        custom = codec.ARDUPLANE_MODE_GUIDED if ap.mode == GUIDED else codec.ARDUPLANE_MODE_LOITER
+        base = (codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | codec.MAV_MODE_FLAG_SAFETY_ARMED
+                | codec.MAV_MODE_FLAG_GUIDED_ENABLED)
+        return codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING,
+                                      codec.MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom)
+
+    def _send_heartbeats(self) -> None:
+        self._send_all([self._heartbeat()])
+        if self.cameras:
+            self._send_camera([_camera_heartbeat()])
+
+    def _send_all(self, msgs: list) -> None:
+        for link in self.links:
+            for m in msgs:
+                link.send(m)
+
+    def _send_camera(self, msgs: list) -> None:
+        for link in self.cameras or self.links:
+            for m in msgs:
+                link.send(m)
+
+    # ---- what comes in ------------------------------------------------------------------
+    def _handle(self, msg, link: Link) -> None:
+        mtype = msg.get_type()
+        try:
+            value = codec.decode(msg)
+        except codec.FieldError as e:
+            _bump(self.counters.rejected_fields, mtype)
+            n = self.counters.rejected_fields[mtype]
+            if n <= 3 or n % 100 == 0:
+                log.info("rejected %s (%d so far): %s", mtype, n, e)
+            return
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if mtype == "HEARTBEAT":
+            key = (*src, value.mav_type)
+            if key not in self._peers:
+                self._peers.add(key)
+                log.info("heard system %d component %d (type %d)", *key)
+        elif mtype == "SET_ATTITUDE_TARGET":
+            if value.target_component not in (0, codec.MAV_COMP_ID_AUTOPILOT1):
+                _bump(self.counters.ignored, mtype)
+                return
+            axes = codec.arduplane_axes(value.type_mask)
+            self.autopilot.on_target(self.world.t_s, value.roll_rad, value.thrust_norm,
+                                     axes.roll, axes.throttle)
+        elif mtype == "COMMAND_LONG":
+            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
+                self._command(value, src, link)
+        elif mtype == "COMMAND_INT":
+            _bump(self.counters.commands, msg.command)
+            link.send(codec.encode_command_ack(msg.command, codec.MAV_RESULT_UNSUPPORTED,
+                                               target_system=src[0], target_component=src[1]))
+        elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            _bump(self.counters.handshakes, mtype)
+            self._params(msg, mtype, link)
+        elif mtype in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
+            _bump(self.counters.handshakes, mtype)
+            self._mission(msg, mtype, src, link)
+        else:
+            _bump(self.counters.ignored, mtype)
+
+    def _command(self, cmd: codec.CommandLong, src: tuple[int, int], link: Link) -> None:
+        _bump(self.counters.commands, cmd.command)
+        p = cmd.params
+        res = codec.MAV_RESULT_UNSUPPORTED
+        extra: list = []
+        if cmd.command in (codec.MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            msg_id = (codec.MSG_ID["AUTOPILOT_VERSION"]
+                      if cmd.command == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else _int(p[0]))
+            if msg_id == codec.MSG_ID["AUTOPILOT_VERSION"]:
+                extra = [codec.encode_autopilot_version(CAPABILITIES, FIRMWARE_VERSION,
+                                                        uid=0x5F17_0000 + self.seed)]
+                res = codec.MAV_RESULT_ACCEPTED
+            elif msg_id in STREAMS_BY_ID:
+                extra = self._telemetry(STREAMS_BY_ID[msg_id], self.world.t_s)
+                res = codec.MAV_RESULT_ACCEPTED
+        elif cmd.command == codec.MAV_CMD_SET_MESSAGE_INTERVAL:
+            name, interval_us = STREAMS_BY_ID.get(_int(p[0])), p[1]
+            if name is not None and math.isfinite(interval_us):
+                if interval_us < 0:
+                    self.period_us[name] = None
+                elif interval_us == 0:
+                    self.period_us[name] = DEFAULT_PERIOD_US[name]
+                else:
+                    self.period_us[name] = max(round(interval_us), 20_000)   # at most 50 Hz
+                res = codec.MAV_RESULT_ACCEPTED
+        elif cmd.command == codec.MAV_CMD_DO_SET_MODE:
+            mode = {codec.ARDUPLANE_MODE_GUIDED: GUIDED,
+                    codec.ARDUPLANE_MODE_LOITER: LOITER}.get(_int(p[1]))
+            if mode is not None and _int(p[0]) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                if mode != self.autopilot.mode:
+                    log.info("t=%.2f s: mode %s", self.world.t_s, mode)
+                self.autopilot.mode = mode
+                if mode == GUIDED:
+                    self.autopilot.last_target_s = self.world.t_s
+                res = codec.MAV_RESULT_ACCEPTED
+            else:
+                res = codec.MAV_RESULT_DENIED
+        elif cmd.command in (codec.MAV_CMD_GUIDED_CHANGE_SPEED, codec.MAV_CMD_DO_CHANGE_SPEED):
+            ok = math.isfinite(p[1]) and self.autopilot.set_speed(p[1])
+            res = codec.MAV_RESULT_ACCEPTED if ok else codec.MAV_RESULT_DENIED
+        elif cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
+            res = codec.MAV_RESULT_ACCEPTED if p[0] == 1 else codec.MAV_RESULT_DENIED  # flying
+        link.send(codec.encode_command_ack(cmd.command, res, target_system=src[0],
+                                           target_component=src[1]))
+        for m in extra:
+            link.send(m)
+
+    def _param_table(self) -> dict[str, float]:
+        u = self.cfg.uav
+        return {"SYSID_THISMAV": float(SYSID), "GUIDED_TIMEOUT": self.settings.attitude_timeout_s,
+                "ROLL_LIMIT_DEG": u.max_bank_deg, "AIRSPEED_MIN": u.min_speed_m_s,
+                "AIRSPEED_MAX": u.max_speed_m_s, "SIM_SPEEDUP": self.settings.speedup,
+                "SIM_LOIT_BANK": self.settings.loiter_bank_deg}
+
+    def _params(self, msg, mtype: str, link: Link) -> None:
+        names = list(self.params)
+        if mtype == "PARAM_REQUEST_LIST":
+            wanted = names
+        else:
+            pid = msg.param_id.decode(errors="replace") if isinstance(msg.param_id, bytes) \
+                else str(msg.param_id)
+            pid = pid.rstrip("\x00")
+            idx = getattr(msg, "param_index", -1)
+            if mtype == "PARAM_REQUEST_READ" and idx is not None and 0 <= idx < len(names):
+                pid = names[idx]
+            wanted = [pid] if pid in self.params else []     # PARAM_SET: read-only, echo
+        for name in wanted:
+            link.send(codec.encode_param_value(name, self.params[name], names.index(name),
+                                               len(names)))
+
+    def _mission(self, msg, mtype: str, src: tuple[int, int], link: Link) -> None:
+        mission_type = getattr(msg, "mission_type", codec.MAV_MISSION_TYPE_MISSION)
+        if mtype == "MISSION_REQUEST_LIST":
+            link.send(codec.encode_mission_count(src[0], src[1], 0, mission_type))
+        else:
+            ok = mtype == "MISSION_CLEAR_ALL" or msg.count == 0
+            link.send(codec.encode_mission_ack(
+                src[0], src[1], codec.MAV_MISSION_ACCEPTED if ok else MAV_MISSION_UNSUPPORTED,
+                mission_type))
+
+    # ---- the record ---------------------------------------------------------------------
+    def summary(self) -> dict:
+        w, ap, c = self.world, self.autopilot, self.counters
+        return {
+            "seed": self.seed, "speedup": self.settings.speedup, "t_s": w.t_s,
+            "energy_wh": w.battery.energy_wh, "frames": w.frames,
+            "detections": w.detections.tolist(), "observed_pct": w.observed_pct,
+            "loiter_entries": ap.loiter_entries, "targets_accepted": ap.targets_accepted,
+            "targets_ignored": ap.targets_ignored, "mode": ap.mode,
+            "ticks": c.ticks, "stalls": c.stalls, "max_lag_s": c.max_lag_s,
+            "rejected_fields": c.rejected_fields,
+            "commands": {str(k): v for k, v in c.commands.items()},
+            "handshakes": c.handshakes, "ignored": c.ignored,
+            "links": [link.counters.snapshot() for link in self.links],
+            "signing": [None if (s := link.signing_counters()) is None else asdict(s)
+                        for link in self.links],
+        }
+
+    def write_record(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps({"summary": self.summary(), **self.record}))
+
+    def close(self) -> None:
+        for link in self.links + self.cameras:
+            link.close()
+
+
+def _camera_heartbeat():
+    return codec.encode_heartbeat(codec.MAV_TYPE_CAMERA, codec.MAV_AUTOPILOT_INVALID, 0, 0)
+
+
+def _outgoing(url: str) -> bool:
+    """URLs that connect out (a second socket of ours can send on them as another component)."""
+    return url.startswith(("udpout:", "tcp:", "udpbcast:"))
+
+
+def _int(x: float) -> int:
+    return int(x) if math.isfinite(x) else -1
+
+
+def _uav_list(u) -> list[float]:
+    return [u.north_m, u.east_m, u.speed_m_s, u.heading_rad, u.bank_rad]

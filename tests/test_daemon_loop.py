@@ -1,0 +1,183 @@
+"""The daemon's loop against a scripted vehicle on a duck-typed link (no sockets, fake wall clock):
+the command stream, the autopilot profiles, staleness and rejected fields, deterministically."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+
+from bridge import codec
+from bridge.dialect import fovtrack
+from bridge.link import LinkCounters
+from guidance.config import config_from_dict
+from guidance.daemon import Daemon, DaemonSettings
+from sim_vehicle.vehicle import SimWorld
+
+pytestmark = pytest.mark.unit
+
+
+class FakeLink:
+    def __init__(self):
+        self.inbox: deque = deque()
+        self.sent: list = []
+        self.counters = LinkCounters()
+
+    def recv(self, deadline_s):
+        return self.inbox.popleft() if self.inbox else None
+
+    def send(self, msg) -> bool:
+        self.sent.append(msg)
+        return True
+
+    def signing_counters(self):
+        return None
+
+    def of_type(self, name):
+        return [m for m in self.sent if m.get_type() == name]
+
+    def commands(self, cmd):
+        return [m for m in self.of_type("COMMAND_LONG") if m.command == cmd]
+
+
+def _from(msg, compid=1):
+    msg.pack(fovtrack.MAVLink(None, srcSystem=1, srcComponent=compid))   # sets the header
+    return msg
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+class ScriptedVehicle:
+    """Telemetry of a world stepped level at constant speed, 20x faster than the fake wall."""
+
+    def __init__(self, cfg, daemon: Daemon, link: FakeLink, wall: Clock, mode=0):
+        self.world = SimWorld(cfg, 0)
+        self.d, self.link, self.wall = daemon, link, wall
+        self.mode = mode
+
+    def heartbeat(self):
+        return _from(codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING, self.d.profile.autopilot,
+                                            codec.MAV_MODE_FLAG_SAFETY_ARMED, self.mode))
+
+    def fly(self, seconds: float):
+        w = self.world
+        for _ in range(int(round(seconds / w.dt_s))):
+            t, u = w.t_s, w.uav
+            msgs = []
+            if w.tick % 50 == 0:
+                msgs.append(self.heartbeat())
+            if w.tick % 5 == 0:
+                vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(
+                    u.heading_rad)
+                msgs += [_from(codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad)),
+                         _from(codec.encode_local_position_ned(t, u.north_m, u.east_m, -500.0,
+                                                               vn, ve, 0.0))]
+            if w.frame_due():
+                frame, _, seq = w.observe()
+                msgs += [_from(m, 100) for m in codec.encode_frame(
+                    frame, seq, u.north_m, u.east_m, 500.0, u.bank_rad, 0.0, u.heading_rad)]
+            for m in msgs:
+                self.link.inbox.append(m)
+            while self.link.inbox:
+                self.d.step(self.wall())
+            self.d.step(self.wall())
+            w.advance(0.0, 0.0)
+            self.wall.t += w.dt_s / 20.0
+
+
+def _rig(profile="ardupilot", mode=0):
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
+    link, wall = FakeLink(), Clock()
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(profile=profile),
+               wall_clock=wall)
+    return d, link, wall, ScriptedVehicle(cfg, d, link, wall, mode)
+
+
+def test_command_stream_at_10_hz_with_the_profile_mask():
+    d, link, wall, v = _rig()
+    v.fly(6.0)
+    cmds = link.of_type("SET_ATTITUDE_TARGET")
+    assert 55 <= len(cmds) <= 61 and d.counters.commands_sent == len(cmds)
+    stamps = [c.time_boot_ms for c in cmds]
+    assert stamps == sorted(stamps) and all(s % 100 == 0 for s in stamps)   # the 10 Hz grid
+    for c in cmds:
+        assert c.type_mask == codec.TYPE_MASK_ARDUPLANE and 0.0 <= c.thrust <= 1.0
+        roll, pitch, yaw = codec.quat_to_euler(c.q)
+        assert pitch == pytest.approx(0.0, abs=1e-7) and yaw == pytest.approx(0.0, abs=1e-7)
+    plan = d.plans[0]
+    assert plan["t_s"] == 0.0 and plan["frames_per_step"] == 1
+    assert codec.decode(cmds[0]).roll_rad == pytest.approx(plan["controls"][0][1], abs=1e-6)
+    assert len(d.plans) == 2 and [p["t_s"] for p in d.plans] == [0.0, 4.0]
+    assert len(link.of_type("HEARTBEAT")) >= 6                 # 1 Hz of vehicle time
+
+
+def test_ardupilot_asks_for_guided_and_never_fights_the_pilot():
+    d, link, wall, v = _rig(mode=0)                             # MANUAL
+    v.fly(3.0)
+    asks = link.commands(codec.MAV_CMD_DO_SET_MODE)
+    assert len(asks) == 2 and (asks[0].param1, asks[0].param2) == (1, 15)   # t = 0 and 2 s
+    v.mode = codec.ARDUPLANE_MODE_GUIDED
+    v.fly(2.0)
+    v.mode = codec.ARDUPLANE_MODE_LOITER                        # the pilot takes over
+    v.fly(6.0)
+    assert len(link.commands(codec.MAV_CMD_DO_SET_MODE)) == 2
+    speeds = link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)
+    assert speeds and all(16.0 <= s.param2 <= 25.0 and s.param1 == 0 for s in speeds)
+    rates = link.commands(codec.MAV_CMD_SET_MESSAGE_INTERVAL)
+    assert sorted(int(r.param1) for r in rates) == sorted(
+        codec.MSG_ID[n] for n in ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
+                                  "VFR_HUD", "SYS_STATUS", "BATTERY_STATUS", "SYSTEM_TIME"))
+    assert {r.param2 for r in rates if r.param1 == codec.MSG_ID["ATTITUDE"]} == {50_000.0}
+
+
+def test_px4_streams_a_second_before_asking_for_offboard():
+    d, link, wall, v = _rig(profile="px4", mode=0)
+    v.fly(0.9)
+    assert not link.commands(codec.MAV_CMD_DO_SET_MODE)
+    assert link.of_type("SET_ATTITUDE_TARGET")[0].type_mask == codec.TYPE_MASK_PX4
+    v.fly(0.5)
+    (ask,) = link.commands(codec.MAV_CMD_DO_SET_MODE)
+    assert (ask.param1, ask.param2) == (1, 6)
+    assert not link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)
+
+
+def test_stale_telemetry_stops_commands_and_heartbeats_go_on():
+    d, link, wall, v = _rig(mode=codec.ARDUPLANE_MODE_GUIDED)
+    v.fly(2.0)
+    n_cmd, n_hb = len(link.of_type("SET_ATTITUDE_TARGET")), len(link.of_type("HEARTBEAT"))
+    for _ in range(40):                                       # 4 s of wall time, silence
+        wall.t += 0.1
+        d.step(wall())
+    assert d.counters.stale_events == 1 and not d._fresh
+    assert len(link.of_type("SET_ATTITUDE_TARGET")) == n_cmd
+    assert len(link.of_type("HEARTBEAT")) >= n_hb + 3         # 1 Hz of wall time now
+    v.fly(1.0)
+    assert len(link.of_type("SET_ATTITUDE_TARGET")) > n_cmd
+    assert [e["event"] for e in d.events] == ["telemetry lost", "telemetry back"]
+
+
+def test_bad_fields_are_counted_and_do_not_move_the_clock():
+    d, link, wall, v = _rig(mode=codec.ARDUPLANE_MODE_GUIDED)
+    v.fly(1.0)
+    now = d.clock.now_s
+    nan = float("nan")
+    bad = [fovtrack.MAVLink_attitude_message(900_000, nan, 0, 0, 0, 0, 0),
+           fovtrack.MAVLink_local_position_ned_message(900_000, 0, 0, 0, 500.0, 0, 0),
+           fovtrack.MAVLink_global_position_int_message(900_000, 2_000_000_000, 0, 0, 0, 0,
+                                                        0, 0, 0)]
+    for m in bad:
+        link.inbox.append(_from(m))
+        d.step(wall())
+    assert d.clock.now_s == now
+    assert d.counters.rejected_fields == {"ATTITUDE": 1, "LOCAL_POSITION_NED": 1,
+                                          "GLOBAL_POSITION_INT": 1}
+    v.fly(1.0)
+    assert np.isfinite(d.ctl.estimate(d.clock.now_s)[0]).all()

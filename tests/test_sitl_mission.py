@@ -1,0 +1,114 @@
+"""Scripted missions over loopback: ``guidance sitl`` end to end.
+
+Each mission is bounded in vehicle time (``scenario.duration_s``) and by ``fly``'s wall-clock
+backstop (``SitlTimeout``). Expected figures, stated here and checked below (seeds fixed):
+one target, 120 s, ratio 1:5: every target seen, mean error under 20 m, seen in at least 40 % of
+frames, energy within 6 % of ``run_mission`` with the same seed, physics step (0.02 s) and camera
+rate; two targets: both seen, mean error under 40 m, each in at least 15 % of frames, energy
+within 6 %. (One SITL run differs from ``run_mission`` and from another SITL run of the same
+seed by message timing, and the planner amplifies tiny differences; tests/test_sitl_agreement.py
+compares means over seeds.)
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from sitl_support import env, read_tlog
+
+from guidance.config import with_overrides
+from guidance.mission import run_mission
+from guidance.sitl import default_config, fly, plot
+
+pytestmark = pytest.mark.scenario
+
+DURATION_S = 120.0
+SPEEDUP = 40.0
+SPEC_KEYS = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
+             "commands_sent", "plans", "plan_ms_median", "deadline_misses")
+
+
+def _cfg(n_targets: int):
+    return with_overrides(default_config(), {"scenario.duration_s": DURATION_S,
+                                             "scenario.n_targets": n_targets})
+
+
+def _reference(cfg, seed):
+    return run_mission(with_overrides(cfg, {"sim.physics_dt_s": 0.02}), seed)
+
+
+def _common_checks(s: dict, cfg) -> None:
+    assert s["duration_s"] == pytest.approx(DURATION_S)
+    assert s["plans"] == DURATION_S / cfg.planner.replan_period_s
+    assert s["deadline_misses"] <= s["plans"] // 5          # a loaded machine may be late
+    assert 0.9 * 10 * DURATION_S <= s["commands_sent"] <= 10 * DURATION_S + 5
+    assert s["error_samples"] == DURATION_S / cfg.planner.step_s
+    assert s["loiter_entries"] == 0 and s["stale_events"] == 0
+    assert s["frames_tracked"] == s["frames"] == DURATION_S / cfg.camera.frame_period_s
+    assert s["energy_reported_wh"] == pytest.approx(s["energy_wh"], abs=1.5 / 36)   # whole hJ
+    assert sum(s["link_bad"].values()) == 0 and not s["rejected_fields"]
+
+
+def test_one_target_mission(tmp_path):
+    cfg = _cfg(1)
+    s = fly(cfg, 1, SPEEDUP, tmp_path)
+    ref = _reference(cfg, 1)
+    _common_checks(s, cfg)
+    assert s["all_observed"] and s["error_m_mean"] < 20.0 and s["observed_pct"][0] >= 40.0
+    assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
+
+
+def test_two_target_mission_and_its_report(tmp_path):
+    cfg = _cfg(2)
+    s = fly(cfg, 2, SPEEDUP, tmp_path)
+    ref = _reference(cfg, 2)
+    _common_checks(s, cfg)
+    assert s["all_observed"] and s["error_m_mean"] < 40.0
+    assert min(s["observed_pct"]) >= 15.0
+    assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
+    # the report: summary, plot, a tlog with both directions in it
+    assert json.loads((tmp_path / "summary.json").read_text())["plans"] == s["plans"]
+    png = plot(tmp_path)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    types = {m.get_type() for _, m in read_tlog(tmp_path / "daemon.tlog")}
+    assert {"ATTITUDE", "DETECTION_FRAME", "DETECTION", "SET_ATTITUDE_TARGET", "HEARTBEAT",
+            "BATTERY_STATUS", "COMMAND_ACK", "COMMAND_LONG"} <= types
+
+
+def test_guidance_sitl_command_json_and_pymavlink_reads_the_tlog(tmp_path):
+    report = tmp_path / "report"
+    res = subprocess.run([sys.executable, "-m", "guidance.sitl", "--duration", "24",
+                          "--speedup", "40", "--seed", "3", "--report", str(report), "--json"],
+                         capture_output=True, text=True, timeout=120, env=env(), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert set(SPEC_KEYS) <= set(out)
+    assert out["duration_s"] == 24.0 and out["speedup"] == 40.0 and out["plans"] == 6
+    assert isinstance(out["observed_pct"], list) and len(out["observed_pct"]) == 1
+    for name in ("summary.json", "trajectory.png", "daemon.tlog", "sim.json", "daemon.json"):
+        assert (report / name).stat().st_size > 0, name
+    dump = subprocess.run(
+        [sys.executable, "-c", "import sys\nfrom pymavlink import mavutil\n"
+         "m = mavutil.mavlink_connection(sys.argv[1], dialect='common')\nn = {}\n"
+         "while (msg := m.recv_match(blocking=False)) is not None:\n"
+         "    n[msg.get_type()] = n.get(msg.get_type(), 0) + 1\nprint(n)",
+         str(report / "daemon.tlog")], capture_output=True, text=True, timeout=60, env=env())
+    assert "SET_ATTITUDE_TARGET" in dump.stdout and "ATTITUDE" in dump.stdout, dump.stderr
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--speedup", "-1"], "--speedup"),
+    (["--seed", "x"], "--seed"),
+    (["--scenario", "{cfg}"], "planner.horizon"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("planner:\n  horizon: 6\n")
+    args = [a.format(cfg=bad) for a in args]
+    res = subprocess.run([sys.executable, "-m", "guidance.sitl", *args], capture_output=True,
+                         text=True, timeout=60, env=env(), cwd=tmp_path)
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr
