@@ -1,8 +1,9 @@
 """The ``guidance`` command line (SPEC, "Commands a user runs").
 
-Implemented: ``guidance mission`` (one in-process run, no MAVLink) and
-``guidance bench planner``. ``guidance sitl``, ``guidance experiment``, ``guidance report``
-and the bare daemon form ``guidance --mavlink URL`` are placeholders that say so and exit 2.
+Implemented: ``guidance mission`` (one in-process run, no MAVLink), ``guidance bench
+planner``, and ``guidance experiment`` / ``guidance report`` (in ``guidance.experiment.cli``).
+``guidance sitl`` and the bare daemon form ``guidance --mavlink URL`` are placeholders that
+say so and exit 2.
 
 Conventions: bad input (an unknown or ill-typed configuration key, a malformed ``--set``, a
 negative seed) is one line on standard error naming what was wrong and what is allowed, exit
@@ -162,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--report", metavar="DIR")
     s.add_argument("--json", action="store_true")
 
-    e = sub.add_parser("experiment", help="Monte Carlo sweep (not implemented yet: issue 3)")
+    e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
     e.add_argument("--runs", type=_positive_int, metavar="N")
     e.add_argument("--workers", type=_positive_int, metavar="N")
@@ -171,8 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--report", metavar="DIR")
     e.add_argument("--json", action="store_true")
 
-    r = sub.add_parser("report", help="re-render an experiment's tables and figures "
-                                      "(not implemented yet: issue 3)")
+    r = sub.add_parser("report", help="re-render an experiment's tables and figures")
     r.add_argument("db", metavar="DB")
     r.add_argument("dir", metavar="DIR")
     return p
@@ -276,6 +276,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_mission(args)
         if args.command == "bench":
             return cmd_bench_planner(args)
+        if args.command in ("experiment", "report"):
+            from guidance.experiment import cli as experiment_cli
+            cmd = experiment_cli.cmd_experiment if args.command == "experiment" else \
+                experiment_cli.cmd_report
+            return cmd(args)
         return _not_implemented(args.command)
     except UsageError as exc:
         print(str(exc), file=sys.stderr)

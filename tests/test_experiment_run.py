@@ -257,3 +257,20 @@ def test_bad_input_one_line_nothing_written(tmp_path, capsys, monkeypatch):
     assert "not an experiment database" in _one_line(capsys.readouterr().err)
     assert cli.main(["report", str(tmp_path / "none.sqlite"), str(tmp_path / "r")]) == 2
     assert "no such database" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.scenario
+def test_guidance_command_line(tmp_path, capsys):
+    """``guidance experiment`` and ``guidance report`` through the package's entry point."""
+    from guidance.cli import main as guidance_main
+
+    db = tmp_path / "g.sqlite"
+    assert guidance_main(["experiment", str(SMOKE), "--runs", "1", "--workers", "1", "--db",
+                          str(db), "--json"]) == 0
+    doc = _spec_json(capsys.readouterr().out)
+    assert doc["runs_done"] == doc["runs_total"] == 5
+    assert guidance_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    assert (tmp_path / "rep" / "README.md").exists()
+    capsys.readouterr()
+    assert guidance_main(["experiment", str(SMOKE), "--runs", "0"]) == 2
+    assert "--runs" in _one_line(capsys.readouterr().err)

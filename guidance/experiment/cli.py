@@ -93,13 +93,17 @@ def cmd_experiment(args) -> int:
             print(f"{prog}: interrupted; every finished run is stored: rerun the same "
                   f"command to resume", file=sys.stderr)
             code = EXIT_INTERRUPTED
+        elif outcome.fatal:
+            print(f"{prog}: stopped: {outcome.fatal}; every finished run is stored: rerun "
+                  f"the same command to resume", file=sys.stderr)
+            code = EXIT_FAILED
         elif outcome.failures:
             label, seed, err = outcome.failures[0]
             print(f"{prog}: {len(outcome.failures)} runs failed and wrote no row (first: "
                   f"{label}, seed {seed}: {err}); rerun to retry them", file=sys.stderr)
             code = EXIT_FAILED
         summary = experiment_summary(sweep, store, runs, outcome)
-        if args.report and not outcome.interrupted:
+        if args.report and not (outcome.interrupted or outcome.fatal):
             from guidance.experiment.report import render_report
             index = render_report(store, args.report)
             print(f"{prog}: report in {index}", file=sys.stderr)

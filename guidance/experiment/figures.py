@@ -84,9 +84,9 @@ def render_figures(entries: list[Entry], outdir: Path, prefix: str = "",
                                     color=colour[alt], mew=0.5)
                 if xq == "energy" and math.isfinite(floor_wh):
                     ax.axvline(floor_wh, color="grey", ls=":", lw=1)
-                    ax.text(floor_wh, 0.98, f" floor {floor_wh:.2f} Wh", fontsize=8,
-                            transform=ax.get_xaxis_transform(), va="top", ha="left",
-                            color="grey")
+                    ax.text(floor_wh, 0.02, f" floor {floor_wh:.2f} Wh", fontsize=8,
+                            transform=ax.get_xaxis_transform(), va="bottom", ha="left",
+                            color="grey", rotation=90)
                 if logy:
                     ax.set_yscale("log")
                 ax.set_title(f"{mode} mode", fontsize=11)

@@ -3,6 +3,7 @@ is installed, a one-line fallback otherwise), a quiet line every 10% or minute w
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -31,8 +32,13 @@ class Progress:
         if self.tty and total > 0:
             try:
                 from tqdm import tqdm
+                try:                      # a pty that reports no width: a fixed one
+                    cols = os.get_terminal_size(self.stream.fileno()).columns
+                except (OSError, ValueError, AttributeError):
+                    cols = 0
+                width = {"dynamic_ncols": True} if cols > 0 else {"ncols": 100, "nrows": 24}
                 self._bar = tqdm(total=total, file=self.stream, unit="run", smoothing=0.05,
-                                 desc=prefix, dynamic_ncols=True)
+                                 desc=prefix, **width)
             except ImportError:
                 self._bar = None
 

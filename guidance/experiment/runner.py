@@ -191,6 +191,7 @@ class SweepOutcome:
     executor: str = ""
     failures: list = field(default_factory=list)       # (label, seed, message)
     interrupted: bool = False
+    fatal: str = ""               # the executor broke: the sweep stopped early
 
     @property
     def runs_per_s(self) -> float:
@@ -244,6 +245,10 @@ def run_sweep(sweep: Sweep, store: Store, runs: int, executor, progress: Progres
                 break
             done, _ = executor.wait_any(set(inflight))
             collect(done)
+    except cf.process.BrokenProcessPool as exc:
+        # a worker died (killed, out of memory): what finished is stored; stop cleanly
+        out.fatal = f"a worker process died ({_error_text(exc)})"
+        executor.close(cancel=True)
     except KeyboardInterrupt:
         # keep what the workers are finishing: cancel the runs not started, store the rest
         out.interrupted = True

@@ -121,6 +121,11 @@ def _differences(config: dict) -> list[str]:
     return out
 
 
+def _planner_order(planner: str) -> tuple:
+    names = list(BASELINE_NAMES)
+    return (names.index(planner), "") if planner in names else (len(names), planner)
+
+
 def load_entries(store: Store) -> list[Family]:
     fams: dict[str, Family] = {}
     for c in store.configs():
@@ -136,7 +141,8 @@ def load_entries(store: Store) -> list[Family]:
         f.index = i
         for e in f.entries:
             e.family = i
-        f.entries.sort(key=lambda e: (e.n_targets, not e.is_nbo, e.planner, e.ratio_value,
+        f.entries.sort(key=lambda e: (e.n_targets, not e.is_nbo, _planner_order(e.planner),
+                                      e.ratio_value,
                                       e.altitude_m, MODES.index(e.mode)
                                       if e.mode in MODES else 9))
     return ordered
