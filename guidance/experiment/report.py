@@ -35,16 +35,22 @@ def _date(t: float) -> str:
 
 def sweeps_section(store: Store) -> str:
     seen: dict = {}
-    for s in store.sweeps():
-        key = (s["name"], s["command"], s["executor"], s["machine"])
+    sweeps = store.sweeps()
+    for s in sweeps:
+        key = (s["name"], s["command"], s["executor"], s["machine"], s["code"])
         if key not in seen:
             seen[key] = dict(s, times=0)
         seen[key]["times"] += 1
-    lines = ["| Sweep | Command | Executor | Machine | First run | Invocations |",
-             "|---|---|---|---|---|---:|"]
+    lines = ["| Sweep | Command | Executor | Machine | Code | First run | Invocations |",
+             "|---|---|---|---|---|---|---:|"]
     for s in seen.values():
         lines.append(f"| {s['name']} | `{s['command']}` | {s['executor']} | {s['machine']} "
-                     f"| {_date(s['started_unix'])} | {s['times']} |")
+                     f"| {s['code']} | {_date(s['started_unix'])} | {s['times']} |")
+    codes = sorted({s["code"] for s in sweeps})
+    if len(codes) > 1:
+        lines += ["", f"Note: these rows were written by {len(codes)} versions of the code "
+                      f"({', '.join(codes)}); rows of a configuration are kept across code "
+                      "changes, so start a new database when the models or planner change."]
     return "\n".join(lines)
 
 

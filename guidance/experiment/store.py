@@ -19,6 +19,7 @@ import os
 import platform
 import socket
 import sqlite3
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -52,7 +53,7 @@ CREATE TABLE runs (
 CREATE TABLE sweeps (
     id INTEGER PRIMARY KEY, name TEXT NOT NULL, file TEXT NOT NULL, runs INTEGER NOT NULL,
     config_hashes TEXT NOT NULL, command TEXT NOT NULL, executor TEXT NOT NULL,
-    host TEXT NOT NULL, machine TEXT NOT NULL, started_unix REAL NOT NULL);
+    host TEXT NOT NULL, machine TEXT NOT NULL, code TEXT NOT NULL, started_unix REAL NOT NULL);
 PRAGMA application_id = {APP_ID};
 PRAGMA user_version = {SCHEMA_VERSION};
 """
@@ -70,6 +71,27 @@ def machine_description() -> str:
         pass
     return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} "
             f"{platform.release()}, Python {platform.python_version()}")
+
+
+def code_version() -> str:
+    """The code that ran: the git commit of the source tree (``+dirty`` with local changes to
+    the packages), else the installed package version. Recorded per invocation so a report
+    can tell when the rows of one configuration come from different code."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root,
+                             capture_output=True, text=True, timeout=5)
+        if rev.returncode == 0 and rev.stdout.strip():
+            dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "guidance",
+                                    "sim_vehicle", "bridge"], cwd=root, timeout=5).returncode
+            return rev.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    try:
+        from importlib.metadata import version
+        return f"fovtrack {version('fovtrack')}"
+    except Exception:
+        return "unknown"
 
 
 class Store:
@@ -178,9 +200,10 @@ class Store:
                 self._add_config(sc)
             self.conn.execute(
                 "INSERT INTO sweeps (name, file, runs, config_hashes, command, executor, host, "
-                "machine, started_unix) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                "machine, code, started_unix) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (sweep.name, sweep.path, sweep.runs, json.dumps([c.hash for c in sweep.configs]),
-                 command, executor, socket.gethostname(), machine_description(), time.time()))
+                 command, executor, socket.gethostname(), machine_description(), code_version(),
+                 time.time()))
 
     def _add_config(self, sc: SweepConfig) -> None:
         cfg = sc.cfg
@@ -242,7 +265,10 @@ class Store:
         return out
 
     def sweeps(self) -> list[dict]:
-        return [dict(r) for r in self.conn.execute("SELECT * FROM sweeps ORDER BY id")]
+        rows = [dict(r) for r in self.conn.execute("SELECT * FROM sweeps ORDER BY id")]
+        for r in rows:
+            r.setdefault("code", "unknown")          # databases from before the column
+        return rows
 
     def count(self, hashes: list[str], max_seed: int) -> int:
         n = 0
