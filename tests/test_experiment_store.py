@@ -96,3 +96,16 @@ def test_empty_file_becomes_a_store(tmp_path):
     db.touch()
     Store.open(db).close()
     Store.check(db)
+
+
+@pytest.mark.unit
+def test_database_from_before_the_code_column_is_upgraded(tmp_path):
+    db = tmp_path / "old.sqlite"
+    Store.open(db).close()
+    conn = sqlite3.connect(db)
+    conn.execute("ALTER TABLE sweeps DROP COLUMN code")      # the first schema had none
+    conn.commit()
+    conn.close()
+    with Store.open(db) as st:
+        st.add_sweep(_sweep(), "again", "test")
+        assert st.sweeps()[0]["code"]

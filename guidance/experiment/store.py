@@ -159,6 +159,11 @@ class Store:
                                   f"not an experiment database; refusing to write to it")
         if not readonly:
             try:
+                cols = {r[1] for r in conn.execute("PRAGMA table_info(sweeps)")}
+                if "code" not in cols:          # written before the code version was kept
+                    conn.execute("ALTER TABLE sweeps ADD COLUMN code TEXT NOT NULL "
+                                 "DEFAULT 'unknown'")
+                    conn.commit()
                 conn.execute("PRAGMA journal_mode = WAL")
                 conn.execute("PRAGMA synchronous = NORMAL")
             except sqlite3.Error as exc:
