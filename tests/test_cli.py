@@ -81,7 +81,6 @@ def test_bad_config_file_names_the_key(tmp_path, capsys):
 @pytest.mark.unit
 @pytest.mark.parametrize("args, issue", [
     (["sitl"], 4), (["--mavlink", "udp:127.0.0.1:14550"], 4),
-    (["experiment", "sweep.yaml"], 3), (["report", "runs.db", "out"], 3),
 ])
 def test_placeholders_say_not_implemented(capsys, args, issue):
     assert main(args) == 2
