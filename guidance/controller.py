@@ -88,8 +88,9 @@ class GuidanceController:
         return self.t0_s is not None
 
     def warm_up(self, uav: np.ndarray) -> None:
-        """Pay the first-call costs (compiled kernels loading) before the mission: a throw-away
-        tracker folds an empty frame and one with a detection, and the planner plans once."""
+        """Pay the first-call costs (compiled kernels loading, caches) before the mission: a
+        throw-away tracker folds an empty frame and one with a detection, and the planner plans
+        from ``uav`` (4,), from over the first target and from a kilometre away."""
         from guidance.models.camera import CameraGeometry, footprint_corners_ned_m
 
         c = self.cfg.camera
@@ -102,8 +103,11 @@ class GuidanceController:
         tracker.step(1.0, Frame(1.0, np.zeros((0, 2)), np.zeros((0, 2, 2)), fp))
         tracker.step(2.0, Frame(2.0, m[:1, :2].copy(), np.eye(2)[None] * 25.0, fp))
         means, covs = tracker.predicted(3.0)
-        for _ in range(2):
-            self.planner_for(1).plan(Belief(np.asarray(uav, float), means, covs))
+        uav = np.asarray(uav, float)
+        over = np.array([m[0, 0], m[0, 1], uav[2], uav[3]])
+        away = over + np.array([1000.0, 0.0, 0.0, 0.0])
+        for u in (uav, over, away, uav):
+            self.planner_for(1).plan(Belief(u, means, covs))
 
     # ---- frames -------------------------------------------------------------------------
     def add_frame(self, frame: Frame) -> bool:

@@ -35,6 +35,7 @@ SET_MESSAGE_INTERVAL asks for the SPEC's telemetry rates once.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import math
@@ -55,10 +56,10 @@ TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSI
                       "SYSTEM_TIME": 1.0}
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
 RATE_WINDOW_S = 2.0          # wall seconds of stamps behind the vehicle-to-wall rate
+RATE_MIN_SPAN_S = 0.5        # ... and the least that makes it known
 MODE_RETRY_S = 2.0           # vehicle seconds between mode requests
 MODE_TRIES = 3
 PX4_PRESTREAM_S = 1.0        # PX4 wants setpoints for 1 s before OFFBOARD
-DRAIN_MAX = 500             # messages read right after a plan
 STATE_HISTORY = 32           # LOCAL_POSITION_NED samples kept (3 s at 10 Hz)
 
 
@@ -150,6 +151,7 @@ class Daemon:
         self.energy_reported_wh: float | None = None
         self.samples: list = []
         self.plans: list = []
+        self._unfinished: list = []       # plans whose latency waits for the rate
         self.events: list = []
 
     # ---- the loop -----------------------------------------------------------------------
@@ -157,8 +159,12 @@ class Daemon:
         self._stop = True
 
     def warm_up(self) -> None:
-        """Throw-away tracker steps and a plan, so the first real ones are not slowed."""
+        """Throw-away tracker steps and a plan, so the first real ones are not slowed; then
+        the objects made so far (modules, compiled code) are left out of garbage collection,
+        which keeps its pauses short while planning."""
         self.ctl.warm_up(np.array([0.0, 0.0, self.cfg.uav.initial_speed_m_s, 0.0]))
+        gc.collect()
+        gc.freeze()
 
     def run(self, until=None) -> None:
         """Loop until ``stop()`` (or ``until()`` returns True)."""
@@ -235,6 +241,7 @@ class Daemon:
                 log.info("t=%.2f s: telemetry back after %.1f s: commanding again",
                          reading.t_s, wall - self._stale_since)
                 self._event(reading.t_s, "telemetry back")
+                self._rate.clear()                 # the pause is not a rate
             self._fresh = True
             self._stale_since = None
         if reading.rebooted or not self.ctl.started:
@@ -311,6 +318,9 @@ class Daemon:
                 self._rate_guess = (v_last - v0) / (w_last - w0)
         return v_last + ((wall if wall is not None else self.wall()) - w_last) * self._rate_guess
 
+    def _rate_known(self) -> bool:
+        return len(self._rate) >= 3 and self._rate[-1][0] - self._rate[0][0] >= RATE_MIN_SPAN_S
+
     def _service(self) -> None:
         wall = self.wall()
         st = self.settings
@@ -333,6 +343,7 @@ class Daemon:
             self._maybe_plan(now)
             self._command(now)
             self._modes_and_rates(now)
+            self._finish_latencies()
             if now >= self._next_status_s:
                 self._status(now)
         self._heartbeat(wall)
@@ -383,22 +394,30 @@ class Daemon:
         self._send_command(max(t_p, v1))
         self._next_cmd_s = t_p + self.cmd_period_s * math.floor((v1 - t_p) / self.cmd_period_s
                                                                  + 1.0)
-        # read what the vehicle sent while we planned: its newest stamp is the vehicle time the
-        # plan came out at (the rate estimate is blind at the start and after a pause)
-        for _ in range(DRAIN_MAX):
-            msg = self.link.recv(self.wall())
-            if msg is None:
-                break
-            self._handle(msg)
-        latency = max(v1, self.clock.now_s) - t_p
-        missed = latency > self.settings.plan_deadline_s
-        self.plans.append({"t_s": t_p, "ms": (w1 - w0) * 1e3, "latency_s": latency,
-                           "missed": missed, "frames_per_step": plan.frames_per_step,
+        self.plans.append({"t_s": t_p, "ms": (w1 - w0) * 1e3, "latency_s": None,
+                           "wait_ms": (w0 - self._rate[-1][0]) * 1e3 if self._rate else None,
+                           "missed": None, "frames_per_step": plan.frames_per_step,
                            "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
                            "uav": uav.tolist(), "controls": plan.controls.tolist()})
-        if missed:
-            log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
-                     t_p, latency - self.settings.plan_deadline_s, (w1 - w0) * 1e3)
+        # when its first command left, in vehicle time: the newest stamp then, plus the wall
+        # time since it came, at the vehicle-to-wall rate (worked out later if not known yet:
+        # the first plan, the first after a pause)
+        anchor = self._rate[-1] if self._rate else (w1, self.clock.now_s)
+        self._unfinished.append((len(self.plans) - 1, anchor, w1))
+        self._finish_latencies()
+
+    def _finish_latencies(self, final: bool = False) -> None:
+        if not self._unfinished or not (final or self._rate_known()):
+            return
+        self._vehicle_now()                                   # refresh the rate
+        for i, (w_anchor, v_anchor), w_end in self._unfinished:
+            p = self.plans[i]
+            p["latency_s"] = v_anchor + (w_end - w_anchor) * self._rate_guess - p["t_s"]
+            p["missed"] = p["latency_s"] > self.settings.plan_deadline_s
+            if p["missed"]:
+                log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
+                         p["t_s"], p["latency_s"] - self.settings.plan_deadline_s, p["ms"])
+        self._unfinished.clear()
 
     def _command(self, now: float) -> None:
         ctl = self.ctl
@@ -443,8 +462,8 @@ class Daemon:
 
     def _modes_and_rates(self, now: float) -> None:
         st, codec = self.settings, self.codec
-        if self._vehicle_hb is None:
-            return
+        if self._vehicle_hb is None or (self.ctl.plan is None and now < self.ctl.t0_s + 1.0):
+            return                         # the first plan goes first
         if st.request_rates and not self._rates_asked:
             self._rates_asked = True
             for name, hz in TELEMETRY_RATES_HZ.items():
@@ -484,11 +503,12 @@ class Daemon:
         means, covs = self.ctl.estimate(now)
         sd = ", ".join(f"{math.sqrt(np.trace(c[:2, :2])):.0f}" for c in covs)
         log.info("t=%.0f s: %d plans (%d late), %d commands, %d frames, track sd %s m",
-                 now, len(self.plans), sum(p["missed"] for p in self.plans),
+                 now, len(self.plans), sum(bool(p["missed"]) for p in self.plans),
                  self.counters.commands_sent, self.counters.frames, sd)
 
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:
+        self._finish_latencies(final=True)
         ms = [p["ms"] for p in self.plans]
         lat = [p["latency_s"] for p in self.plans]
         return {
@@ -497,7 +517,7 @@ class Daemon:
             "plan_ms_max": float(np.max(ms)) if ms else None,
             "plan_latency_s_median": float(np.median(lat)) if lat else None,
             "plan_latency_s_max": float(np.max(lat)) if lat else None,
-            "deadline_misses": int(sum(p["missed"] for p in self.plans)),
+            "deadline_misses": int(sum(bool(p["missed"]) for p in self.plans)),
             "plan_deadline_s": self.settings.plan_deadline_s,
             "energy_reported_wh": self.energy_reported_wh,
             "tracker_restarts": self.ctl.restarts,

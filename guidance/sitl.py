@@ -198,6 +198,7 @@ def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
         "energy_reported_wh": d["energy_reported_wh"], "frames": s["frames"],
         "frames_tracked": d["frames"], "loiter_entries": s["loiter_entries"],
         "sim_stalls": s["stalls"], "skipped_plans": d["skipped_plans"],
+        "speedup_achieved": (s["t_s"] / s["flying_wall_s"]) if s.get("flying_wall_s") else None,
         "stale_events": d["stale_events"], "tracker_restarts": d["tracker_restarts"],
         "rejected_fields": d["rejected_fields"],
         "link_bad": {k: link[k] for k in ("bad_data", "truncated", "bad_signature",

@@ -30,6 +30,7 @@ racing to catch up, and counts a stall.
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -61,6 +62,8 @@ DEFAULT_PERIOD_US = {
     "LOCAL_POSITION_NED": 100_000, "VFR_HUD": 250_000, "SYS_STATUS": 1_000_000,
     "BATTERY_STATUS": 500_000, "SYSTEM_TIME": 1_000_000, "HOME_POSITION": 10_000_000,
 }
+FIRST_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED")            # sent before the frame
+LATER_STREAMS = tuple(n for n in DEFAULT_PERIOD_US if n not in FIRST_STREAMS)
 STREAMS_BY_ID = {codec.MSG_ID[name]: name for name in DEFAULT_PERIOD_US}
 CAPABILITIES = (codec.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | codec.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
@@ -133,6 +136,7 @@ class SimServer:
         self._last_progress_s = 0.0
         self.record = {"path": [], "steps": [], "frames": []}
         self.started_wall: float | None = None
+        self.flying_wall_s: float | None = None
         for u in (url, *outs):
             sign = Signing(signing_key) if signing_key is not None else None
             self.links.append(Link(u, source_system=SYSID,
@@ -153,6 +157,8 @@ class SimServer:
         self.world.warm_up()
         for name in self.period_us:
             self._telemetry(name, 0.0)
+        gc.collect()
+        gc.freeze()                  # what exists now stays out of the collector's pauses
         self._wait_for_start()
         st, w = self.settings, self.world
         tick_wall_s = w.dt_s / st.speedup
@@ -174,6 +180,7 @@ class SimServer:
                 continue
             self.counters.max_lag_s = max(self.counters.max_lag_s, lag)
             self._wait_until(due)
+        self.flying_wall_s = self.clock() - self.started_wall
         log.info("stopped at t=%.2f s: energy %.3f Wh, observed %s %% of %d frames",
                  w.t_s, w.battery.energy_wh, ", ".join(f"{p:.1f}" for p in w.observed_pct),
                  w.frames)
@@ -226,13 +233,8 @@ class SimServer:
         w, ap = self.world, self.autopilot
         t = w.t_s
         tick_us = w.tick * round(w.dt_s * 1e6)
-        for name, period in self.period_us.items():
-            if period is not None and tick_us >= self.next_due_us[name]:
-                self._send_all(self._telemetry(name, t))
-                nxt = self.next_due_us[name] + period
-                self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
-                if name == "HEARTBEAT" and self.cameras:
-                    self._send_camera([_camera_heartbeat()])
+        # the state the daemon plans from first, then the frame, then the rest of the telemetry
+        self._send_due(FIRST_STREAMS, tick_us, t)
         if w.frame_due():
             frame, detected, seq = w.observe()
             u = w.uav
@@ -240,6 +242,7 @@ class SimServer:
                                                  u.bank_rad, 0.0, u.heading_rad))
             self.record["frames"].append({"t_s": t, "detected": detected.tolist(),
                                           "footprint_ne_m": frame.footprint_ne_m.tolist()})
+        self._send_due(LATER_STREAMS, tick_us, t)
         if w.tick % w.step_ticks == 0:
             self.record["steps"].append({"t_s": t, "uav": _uav_list(w.uav),
                                          "targets": w.targets.tolist()})
@@ -263,6 +266,16 @@ class SimServer:
             log.info("t=%.0f s: energy %.2f Wh, observed %s %%, %s", w.t_s,
                      w.battery.energy_wh, ", ".join(f"{p:.0f}" for p in w.observed_pct),
                      "loitering" if ap.loitering else "guided")
+
+    def _send_due(self, names, tick_us: int, t: float) -> None:
+        for name in names:
+            period = self.period_us[name]
+            if period is not None and tick_us >= self.next_due_us[name]:
+                self._send_all(self._telemetry(name, t))
+                nxt = self.next_due_us[name] + period
+                self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
+                if name == "HEARTBEAT" and self.cameras:
+                    self._send_camera([_camera_heartbeat()])
 
     def _telemetry(self, name: str, t: float) -> list:
         w, u = self.world, self.world.uav
@@ -452,6 +465,7 @@ class SimServer:
             "loiter_entries": ap.loiter_entries, "targets_accepted": ap.targets_accepted,
             "targets_ignored": ap.targets_ignored, "mode": ap.mode,
             "ticks": c.ticks, "stalls": c.stalls, "max_lag_s": c.max_lag_s,
+            "flying_wall_s": self.flying_wall_s,
             "rejected_fields": c.rejected_fields,
             "commands": {str(k): v for k, v in c.commands.items()},
             "handshakes": c.handshakes, "ignored": c.ignored,
