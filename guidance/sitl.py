@@ -360,6 +360,18 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
     return 0
 
 
+def run_args(args) -> int:
+    """``guidance sitl`` from ``guidance.cli``'s parsed subcommand (unset options: defaults)."""
+    for name in ("speedup", "duration"):
+        v = getattr(args, name)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            print(f"guidance sitl: argument --{name}: must be a number > 0, got {v:g}",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
+    return run(args.scenario, args.seed or 0, args.speedup or DEFAULT_SPEEDUP, args.duration,
+               args.report or DEFAULT_REPORT_DIR, args.json)
+
+
 def main(argv: list[str] | None = None) -> int:
     import bridge
 
