@@ -133,6 +133,10 @@ class Daemon:
         self._fresh = False
         self._stale_since: float | None = None
         self._states: deque = deque(maxlen=STATE_HISTORY)
+        self._lpn_seen = False
+        self._gpi_warned = False
+        o = cfg.origin
+        self.origin = codec.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
         self._frame_t: dict[int, float] = {}
         self._next_cmd_s: float | None = None
         self._last_cmd_ctrl: tuple | None = None
@@ -202,10 +206,18 @@ class Daemon:
             if msg.get_srcComponent() == self.settings.target_component:
                 self._on_vehicle_heartbeat(value)
         elif mtype == "LOCAL_POSITION_NED":
-            t = self._timeline(value.time_boot_s)
-            self._states.append(UavSample(t, value.north_m, value.east_m,
-                                          math.hypot(value.vn_m_s, value.ve_m_s),
-                                          math.atan2(value.ve_m_s, value.vn_m_s)))
+            self._lpn_seen = True
+            self._add_state(value.time_boot_s, value.north_m, value.east_m, value.vn_m_s,
+                            value.ve_m_s)
+        elif mtype == "GLOBAL_POSITION_INT" and not self._lpn_seen:
+            if not self._gpi_warned:
+                self._gpi_warned = True
+                log.warning("no LOCAL_POSITION_NED from the vehicle: using GLOBAL_POSITION_INT "
+                            "about the configured origin (%.6f, %.6f), which must be the "
+                            "origin of the camera's local frame", self.origin.lat_deg,
+                            self.origin.lon_deg)
+            north, east, _ = self.origin.to_ned(value.lat_deg, value.lon_deg, value.alt_amsl_m)
+            self._add_state(value.time_boot_s, north, east, value.vn_m_s, value.ve_m_s)
         elif mtype == "BATTERY_STATUS":
             if value.energy_consumed_wh is not None:
                 self.energy_reported_wh = value.energy_consumed_wh
@@ -220,6 +232,11 @@ class Daemon:
             self._on_frame_part(value)
         elif mtype == "DETECTION":
             self._on_frame_part(value)
+
+    def _add_state(self, boot_s, north_m, east_m, vn_m_s, ve_m_s) -> None:
+        """A UAV state sample: position, ground speed and course (the paper's V and theta)."""
+        self._states.append(UavSample(self._timeline(boot_s), north_m, east_m,
+                                      math.hypot(vn_m_s, ve_m_s), math.atan2(ve_m_s, vn_m_s)))
 
     def _timeline(self, boot_s: float) -> float:
         return boot_s + self._boot_zero_s

@@ -2,6 +2,7 @@
 
     guidance sitl [--scenario FILE] [--seed N] [--speedup X] [--duration S] [--report DIR]
                   [--json]
+    python -m guidance.sitl ... [--out URL ...]     (also: the sim's telemetry to a GCS)
 
 Defaults: one target at 500 m, burn ratio 1:5, 400 s, speedup 20 (``default_config``). Both
 run as child processes of this one (``sys.executable -m sim_vehicle.cli`` and
@@ -303,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"report directory (default ./{DEFAULT_REPORT_DIR})")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object "
                                                        "on the last line")
+    p.add_argument("--out", action="append", default=[], metavar="URL",
+                   help="also send the sim's telemetry here, to watch in a ground station "
+                        "(e.g. udpout:127.0.0.1:14551); repeatable")
     return p
 
 
@@ -314,7 +318,7 @@ def resolve(scenario: str | None, duration_s: float | None) -> Config:
 
 
 def run(scenario: str | None, seed: int, speedup: float, duration_s: float | None,
-        report: str, as_json: bool) -> int:
+        report: str, as_json: bool, outs: tuple = ()) -> int:
     """``guidance sitl`` with parsed arguments (also called by ``guidance.cli``)."""
     try:
         cfg = resolve(scenario, duration_s)
@@ -331,7 +335,8 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
           f"{speedup:g}x, seed {seed}; report in {out}", file=sys.stderr)
     try:
         summary = fly(cfg, seed, speedup, out,
-                      progress=lambda line: print(f"  {line}", file=sys.stderr))
+                      progress=lambda line: print(f"  {line}", file=sys.stderr),
+                      sim_args=[a for o in outs for a in ("--out", o)])
     except (SitlTimeout, SitlFailed) as e:
         print(f"guidance sitl: {e}", file=sys.stderr)
         return 1
@@ -369,7 +374,7 @@ def run_args(args) -> int:
                   file=sys.stderr)
             return EXIT_BAD_INPUT
     return run(args.scenario, args.seed or 0, args.speedup or DEFAULT_SPEEDUP, args.duration,
-               args.report or DEFAULT_REPORT_DIR, args.json)
+               args.report or DEFAULT_REPORT_DIR, args.json, tuple(getattr(args, "out", ())))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -382,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
         print(str(e), file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        return run(a.scenario, a.seed, a.speedup, a.duration, a.report, a.json)
+        return run(a.scenario, a.seed, a.speedup, a.duration, a.report, a.json, tuple(a.out))
     except KeyboardInterrupt:
         print("guidance sitl: interrupted", file=sys.stderr)
         return 130

@@ -62,6 +62,9 @@ class ScriptedVehicle:
         self.world = SimWorld(cfg, 0)
         self.d, self.link, self.wall = daemon, link, wall
         self.mode = mode
+        self.local = True                  # False: GLOBAL_POSITION_INT only
+        o = cfg.origin
+        self.origin = codec.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
 
     def heartbeat(self):
         return _from(codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING, self.d.profile.autopilot,
@@ -77,9 +80,14 @@ class ScriptedVehicle:
             if w.tick % 5 == 0:
                 vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(
                     u.heading_rad)
-                msgs += [_from(codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad)),
-                         _from(codec.encode_local_position_ned(t, u.north_m, u.east_m, -500.0,
-                                                               vn, ve, 0.0))]
+                msgs.append(_from(codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad)))
+                if self.local:
+                    msgs.append(_from(codec.encode_local_position_ned(
+                        t, u.north_m, u.east_m, -500.0, vn, ve, 0.0)))
+                else:
+                    lat, lon, alt = self.origin.to_geodetic(u.north_m, u.east_m, -500.0)
+                    msgs.append(_from(codec.encode_global_position_int(
+                        t, lat, lon, alt, 500.0, vn, ve, 0.0, None)))
             if w.frame_due():
                 frame, _, seq = w.observe()
                 msgs += [_from(m, 100) for m in codec.encode_frame(
@@ -117,6 +125,18 @@ def test_command_stream_at_10_hz_with_the_profile_mask():
     assert codec.decode(cmds[0]).roll_rad == pytest.approx(plan["controls"][0][1], abs=1e-6)
     assert len(d.plans) == 2 and [p["t_s"] for p in d.plans] == [0.0, 4.0]
     assert len(link.of_type("HEARTBEAT")) >= 6                 # 1 Hz of vehicle time
+
+
+def test_without_local_position_the_global_one_is_used():
+    d, link, wall, v = _rig(mode=codec.ARDUPLANE_MODE_GUIDED)
+    v.local = False
+    v.fly(4.5)
+    plan_uav = np.array(d.plans[1]["uav"])                    # planned from at t = 4 s
+    u = v.world.scenario.uav
+    assert len(d.plans) == 2 and d.plans[1]["t_s"] == 4.0
+    assert np.hypot(*(plan_uav[:2] - [u.north_m + 80.0 * math.cos(u.heading_rad),
+                                      u.east_m + 80.0 * math.sin(u.heading_rad)])) < 0.05
+    assert plan_uav[2] == pytest.approx(20.0, abs=0.02)       # cm/s on the wire
 
 
 def test_ardupilot_asks_for_guided_and_never_fights_the_pilot():
