@@ -9,8 +9,10 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
 
 - each camera frame (DETECTION_FRAME + its DETECTIONs, assembled) steps the tracker;
 - every ``planner.replan_period_s`` (4 s) of vehicle time, once that instant's frame is in (or
-  ``frame_wait_s`` has passed), a plan from the UAV state of that instant (LOCAL_POSITION_NED:
-  position, ground speed, course) and the tracks predicted to it;
+  ``frame_wait_s`` has passed), a plan from the UAV state of that instant (LOCAL_POSITION_NED,
+  or GLOBAL_POSITION_INT about the configured origin without it: position, ground speed,
+  course; a sample older than the instant is predicted to it with the model) and the tracks
+  predicted to it;
 - SET_ATTITUDE_TARGET streamed at 10 Hz of vehicle time: roll = the plan's bank for the current
   step, pitch = yaw = 0, the profile's type_mask, thrust from ``guidance.thrust``;
 - HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
@@ -378,7 +380,7 @@ class Daemon:
             ctl.next_sample_s = t + ctl.step_s
 
     def _state_at(self, t_s: float) -> UavSample | None:
-        """The LOCAL_POSITION_NED sample at t_s, else the latest before it, else None."""
+        """The state sample at t_s, else the latest before it, else None."""
         best = None
         for s in self._states:
             if s.t_s <= t_s + 1e-6 and (best is None or s.t_s > best.t_s):
