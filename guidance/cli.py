@@ -114,11 +114,10 @@ def resolve_config(path: str | None, sets: list[str]) -> Config:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="guidance",
                 description="UAV moving-target tracking guidance (POMDP / NBO). With no "
-                            "subcommand and --mavlink, the guidance daemon (not implemented "
-                            "yet).")
+                            "subcommand and --mavlink, the guidance daemon (guidance --mavlink "
+                            "URL --help for its options).")
     p.add_argument("--mavlink", metavar="URL",
-                   help="run the guidance daemon on this pymavlink connection string "
-                        "(not implemented yet: issue 4)")
+                   help="run the guidance daemon on this pymavlink connection string")
     p.add_argument("--config", dest="daemon_config", metavar="FILE",
                    help="daemon configuration (YAML)")
     p.add_argument("--tlog", metavar="FILE", help="daemon telemetry log")
@@ -154,8 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--processes", type=_positive_int, metavar="N",
                     help="workers of the corpus rebuild (default: all cores)")
 
-    s = sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one mission "
-                                    "(not implemented yet: issue 4)")
+    s = sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one mission and its "
+                                    "report")
     s.add_argument("--scenario", metavar="FILE")
     s.add_argument("--seed", type=_seed, metavar="N")
     s.add_argument("--speedup", type=float, metavar="X")
@@ -260,13 +259,25 @@ def _not_implemented(what: str) -> int:
     return EXIT_BAD_INPUT
 
 
+def _daemon_form(argv: list[str]) -> bool:
+    """``--mavlink`` and no subcommand: the daemon, which parses its own options."""
+    commands = {"mission", "bench", "sitl", "experiment", "report"}
+    return any(a == "--mavlink" or a.startswith("--mavlink=") for a in argv) \
+        and not commands & set(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if _daemon_form(argv):
+        from guidance import daemon
+        return daemon.main(argv)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command is None:
             if args.mavlink:
-                return _not_implemented("daemon")
+                from guidance import daemon
+                return daemon.main(argv)
             raise UsageError("guidance: give a command (mission, bench, sitl, experiment, "
                              "report) or --mavlink URL (see --help)")
         if args.mavlink or args.daemon_config or args.tlog or args.signing_key:
@@ -281,6 +292,9 @@ def main(argv: list[str] | None = None) -> int:
             cmd = experiment_cli.cmd_experiment if args.command == "experiment" else \
                 experiment_cli.cmd_report
             return cmd(args)
+        if args.command == "sitl":
+            from guidance import sitl
+            return sitl.run_args(args)
         return _not_implemented(args.command)
     except UsageError as exc:
         print(str(exc), file=sys.stderr)

@@ -112,3 +112,22 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
                          text=True, timeout=60, env=env(), cwd=tmp_path)
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr
+
+
+def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path):
+    """``guidance sitl`` and ``guidance --mavlink URL ...`` go through ``guidance.cli``."""
+    report = tmp_path / "r"
+    res = subprocess.run([sys.executable, "-m", "guidance", "sitl", "--duration", "12",
+                          "--speedup", "40", "--report", str(report), "--json"],
+                         capture_output=True, text=True, timeout=120, env=env(), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert set(SPEC_KEYS) <= set(out) and out["plans"] == 3 and out["speedup"] == 40.0
+    for args, needle in ((["sitl", "--speedup", "-1"], "--speedup"),
+                         (["--mavlink", "udp:127.0.0.1:9", "--autopilot", "apm"], "--autopilot"),
+                         (["--mavlink", "udp:127.0.0.1:9", "--cue", str(tmp_path / "none")],
+                          "cannot read")):
+        res = subprocess.run([sys.executable, "-m", "guidance", *args], capture_output=True,
+                             text=True, timeout=60, env=env(), cwd=tmp_path)
+        assert res.returncode == 2 and needle in res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1, res.stderr
