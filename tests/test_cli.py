@@ -79,13 +79,11 @@ def test_bad_config_file_names_the_key(tmp_path, capsys):
 
 
 @pytest.mark.unit
-@pytest.mark.parametrize("args, issue", [
-    (["sitl"], 4), (["--mavlink", "udp:127.0.0.1:14550"], 4),
-])
-def test_placeholders_say_not_implemented(capsys, args, issue):
-    assert main(args) == 2
-    line = _one_line(capsys.readouterr().err)
-    assert f"not implemented yet: see issue {issue}" in line
+def test_daemon_form_and_sitl_refuse_bad_options(capsys):
+    assert main(["--mavlink", "udp:127.0.0.1:9", "--autopilot", "bogus"]) == 2
+    assert "--autopilot" in _one_line(capsys.readouterr().err)
+    assert main(["sitl", "--speedup", "-1"]) == 2
+    assert "--speedup" in _one_line(capsys.readouterr().err)
 
 
 @pytest.mark.unit
