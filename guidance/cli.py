@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from typing import Any
 
 import yaml
 
+from guidance import argtypes
+from guidance.argtypes import json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2
@@ -37,26 +38,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(f"{self.prog}: {message} (see --help)")
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {value}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
 
 
 def _parse_value(text: str) -> Any:
@@ -128,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
                                        "its metrics")
     m.add_argument("--config", metavar="FILE", help="configuration (YAML, see "
                                                     "configs/default.yaml)")
-    m.add_argument("--seed", type=_seed, default=0, metavar="N",
+    m.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed, integer >= 0 (default 0)")
     m.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one configuration key, e.g. scenario.altitude_m=200 "
@@ -148,15 +129,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "cores, several minutes)")
     bp.add_argument("--corpus", metavar="FILE", help="corpus file (default: the packaged "
                                                      "guidance/data/bench_corpus.json)")
-    bp.add_argument("--repeats", type=_positive_int, default=5, metavar="N",
+    bp.add_argument("--repeats", type=argtypes.positive_int, default=5, metavar="N",
                     help="timed plans per state and planner (default 5, median kept)")
-    bp.add_argument("--processes", type=_positive_int, metavar="N",
+    bp.add_argument("--processes", type=argtypes.positive_int, metavar="N",
                     help="workers of the corpus rebuild (default: all cores)")
 
     s = sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one mission and its "
                                     "report")
     s.add_argument("--scenario", metavar="FILE")
-    s.add_argument("--seed", type=_seed, metavar="N")
+    s.add_argument("--seed", type=argtypes.seed, metavar="N")
     s.add_argument("--speedup", type=float, metavar="X")
     s.add_argument("--duration", type=float, metavar="S")
     s.add_argument("--report", metavar="DIR")
@@ -164,8 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
-    e.add_argument("--runs", type=_positive_int, metavar="N")
-    e.add_argument("--workers", type=_positive_int, metavar="N")
+    e.add_argument("--runs", type=argtypes.positive_int, metavar="N")
+    e.add_argument("--workers", type=argtypes.positive_int, metavar="N")
     e.add_argument("--scheduler", metavar="ADDRESS")
     e.add_argument("--db", metavar="FILE")
     e.add_argument("--report", metavar="DIR")
@@ -179,19 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # --------------------------------------------------------------------------- commands
 
-def _finite(obj):
-    """JSON-safe copy: non-finite floats become null (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def _print_json(obj: dict) -> None:
-    print(json.dumps(_finite(obj), allow_nan=False), flush=True)
+    print(json.dumps(json_safe(obj), allow_nan=False), flush=True)
 
 
 def cmd_mission(args) -> int:

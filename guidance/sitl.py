@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from guidance import argtypes
+from guidance.argtypes import json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2
@@ -144,7 +146,7 @@ def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, 
                         json.loads((report / "daemon.json").read_text()), speedup)
     summary["wall_s"] = time.monotonic() - t0
     summary["report"] = str(report)
-    (report / "summary.json").write_text(json.dumps(_finite(summary), indent=1))
+    (report / "summary.json").write_text(json.dumps(json_safe(summary), indent=1))
     return summary
 
 
@@ -207,16 +209,6 @@ def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
     }
 
 
-def _finite(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
-
-
 def plot(report: Path) -> Path:
     """trajectory.png: map view (east right, north up) of the UAV, the targets and the looks."""
     import matplotlib
@@ -261,26 +253,6 @@ def plot(report: Path) -> Path:
 
 
 # ---- the command ----------------------------------------------------------------------------
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {v}")
-    return v
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
-    return v
-
-
 class _BadInput(Exception):
     pass
 
@@ -295,10 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
                 "vehicle and the guidance daemon over loopback MAVLink, and write a report.")
     p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: one target "
                    "at 500 m, ratio 1:5, 400 s)")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="scenario seed (default 0)")
-    p.add_argument("--speedup", type=_positive, default=DEFAULT_SPEEDUP, metavar="X",
+    p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
+                   help="scenario seed (default 0)")
+    p.add_argument("--speedup", type=argtypes.positive_number, default=DEFAULT_SPEEDUP, metavar="X",
                    help=f"vehicle time runs X times wall time (default {DEFAULT_SPEEDUP:g})")
-    p.add_argument("--duration", type=_positive, metavar="S",
+    p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
                    help="vehicle seconds (default: the scenario's duration_s)")
     p.add_argument("--report", default=DEFAULT_REPORT_DIR, metavar="DIR",
                    help=f"report directory (default ./{DEFAULT_REPORT_DIR})")
@@ -360,7 +333,7 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
     if as_json:
         keys = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
                 "commands_sent", "plans", "plan_ms_median", "deadline_misses")
-        print(json.dumps(_finite({k: summary[k] for k in keys} | summary), allow_nan=False),
+        print(json.dumps(json_safe({k: summary[k] for k in keys} | summary), allow_nan=False),
               flush=True)
     return 0
 

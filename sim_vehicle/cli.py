@@ -16,11 +16,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import signal
 import sys
 
 import bridge
+from guidance import argtypes
 
 EXIT_BAD_INPUT = 2
 
@@ -35,36 +35,6 @@ def _fail(text: str) -> int:
     return EXIT_BAD_INPUT
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {v}")
-    return v
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text}")
-    return v
-
-
-def _nonneg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"must be a number >= 0, got {text}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sim-vehicle", description="Simulated fixed-wing UAV, ground targets and a "
                 "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
@@ -76,10 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "repeatable")
     p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: the "
                                                       "built-in defaults)")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="scenario seed (default 0)")
-    p.add_argument("--speedup", type=_positive, default=1.0, metavar="X",
+    p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
+                   help="scenario seed (default 0)")
+    p.add_argument("--speedup", type=argtypes.positive_number, default=1.0, metavar="X",
                    help="vehicle time runs X times wall time (default 1)")
-    p.add_argument("--duration", type=_nonneg, metavar="S",
+    p.add_argument("--duration", type=argtypes.nonnegative_number, metavar="S",
                    help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
                         "duration_s)")
     p.add_argument("--signing-key", metavar="FILE",
@@ -88,9 +59,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", choices=("any", "controller", "now"), default="any",
                    help="start the clock on the first peer heartbeat (any, default), on an "
                         "onboard controller's, or now")
-    p.add_argument("--start-timeout", type=_positive, metavar="S",
+    p.add_argument("--start-timeout", type=argtypes.positive_number, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
-    p.add_argument("--loiter-bank-deg", type=_nonneg, default=20.0, metavar="DEG",
+    p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, default=20.0,
+                   metavar="DEG",
                    help="bank of the loiter after the 3 s attitude-target timeout (default 20)")
     p.add_argument("--cue-out", metavar="FILE", help="write the scenario's initial tracks "
                                                      "(the daemon's --cue) and go on")

@@ -1,0 +1,49 @@
+"""Command-line value types and JSON output shared by every entry point.
+
+Each type raises ``argparse.ArgumentTypeError`` with what is allowed and what was given, so
+the parsers' one-line errors read the same everywhere (``--seed: must be an integer >= 0,
+got -1``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _number(text: str, kind, allowed: str, ok) -> float | int:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be {allowed}, got {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"must be {allowed}, got {text}")
+    return value
+
+
+def seed(text: str) -> int:
+    """A scenario seed: an integer >= 0."""
+    return _number(text, int, "an integer >= 0", lambda v: v >= 0)
+
+
+def positive_int(text: str) -> int:
+    return _number(text, int, "an integer >= 1", lambda v: v >= 1)
+
+
+def positive_number(text: str) -> float:
+    return _number(text, float, "a number > 0", lambda v: math.isfinite(v) and v > 0)
+
+
+def nonnegative_number(text: str) -> float:
+    return _number(text, float, "a number >= 0", lambda v: math.isfinite(v) and v >= 0)
+
+
+def json_safe(obj):
+    """Copy with non-finite floats as None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
