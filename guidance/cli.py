@@ -1,9 +1,9 @@
 """The ``guidance`` command line (SPEC, "Commands a user runs").
 
-Implemented: ``guidance mission`` (one in-process run, no MAVLink), ``guidance bench
-planner``, and ``guidance experiment`` / ``guidance report`` (in ``guidance.experiment.cli``).
-``guidance sitl`` and the bare daemon form ``guidance --mavlink URL`` are placeholders that
-say so and exit 2.
+Commands: the bare daemon form ``guidance --mavlink URL`` (``guidance.daemon``),
+``guidance sitl`` (``guidance.sitl``), ``guidance mission`` (one in-process run, no MAVLink),
+``guidance bench planner``, and ``guidance experiment`` / ``guidance report`` (in
+``guidance.experiment.cli``).
 
 Conventions: bad input (an unknown or ill-typed configuration key, a malformed ``--set``, a
 negative seed) is one line on standard error naming what was wrong and what is allowed, exit
@@ -26,7 +26,6 @@ from guidance.argtypes import json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2
-NOT_IMPLEMENTED = {"daemon": 4, "sitl": 4, "experiment": 3, "report": 3}
 
 
 class UsageError(Exception):
@@ -142,6 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, metavar="S")
     s.add_argument("--report", metavar="DIR")
     s.add_argument("--json", action="store_true")
+    s.add_argument("--out", action="append", default=[], metavar="URL",
+                   help="also send the sim's telemetry here, e.g. to a ground station "
+                        "(repeatable)")
 
     e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
@@ -222,13 +224,6 @@ def cmd_bench_planner(args) -> int:
     return 0
 
 
-def _not_implemented(what: str) -> int:
-    form = "--mavlink (the daemon)" if what == "daemon" else what
-    print(f"guidance {form}: not implemented yet: see issue {NOT_IMPLEMENTED[what]}",
-          file=sys.stderr)
-    return EXIT_BAD_INPUT
-
-
 def _daemon_form(argv: list[str]) -> bool:
     """``--mavlink`` and no subcommand: the daemon, which parses its own options."""
     commands = {"mission", "bench", "sitl", "experiment", "report"}
@@ -262,10 +257,9 @@ def main(argv: list[str] | None = None) -> int:
             cmd = experiment_cli.cmd_experiment if args.command == "experiment" else \
                 experiment_cli.cmd_report
             return cmd(args)
-        if args.command == "sitl":
-            from guidance import sitl
-            return sitl.run_args(args)
-        return _not_implemented(args.command)
+        # the only command left: sitl
+        from guidance import sitl
+        return sitl.run_args(args)
     except UsageError as exc:
         print(str(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
