@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from guidance.config import Config, config_from_dict
+from guidance.config import Config, config_from_dict, frames_per_step
 from guidance.models.camera import CameraGeometry, in_fov
 from guidance.planner import Belief, CostModel, NBOPlanner, SLSQPPlanner
 
@@ -134,14 +134,6 @@ def corpus_configs() -> list[tuple[str, Config]]:
 def config_seed(label: str) -> int:
     """The run seed of one configuration: a hash of its label (stable under reordering)."""
     return zlib.crc32(label.encode()) % 1_000_000
-
-
-def frames_per_step(cfg: Config) -> int:
-    """Camera frames per planning step, as ``guidance.mission.run_mission`` computes it."""
-    dt = cfg.sim.physics_dt_s
-    step_ticks = int(round(cfg.planner.step_s / dt))
-    frame_ticks = int(round(cfg.camera.frame_period_s / dt))
-    return max(1, step_ticks // frame_ticks) if step_ticks % frame_ticks == 0 else 1
 
 
 def cost_model(cfg: Config) -> CostModel:

@@ -226,3 +226,21 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
             raise ConfigError(f"{dotted}: unknown key (allowed: {', '.join(node)})")
         node[parts[-1]] = value
     return config_from_dict(data)
+
+
+def whole_ticks(period_s: float, dt_s: float, key: str) -> int:
+    """``period_s`` in ticks of ``dt_s``; a period that is not a whole multiple is refused."""
+    n = period_s / dt_s
+    if abs(n - round(n)) > 1e-9 or round(n) < 1:
+        raise ConfigError(f"{key}: must be a whole multiple of the {dt_s} s physics step, "
+                          f"got {period_s}")
+    return int(round(n))
+
+
+def frames_per_step(cfg: Config) -> int:
+    """Camera frames per planning step: the planner's nominal update counts them (1 when the
+    camera is slower than the planner or its period does not divide the step)."""
+    dt = cfg.sim.physics_dt_s
+    step_ticks = whole_ticks(cfg.planner.step_s, dt, "planner.step_s")
+    frame_ticks = whole_ticks(cfg.camera.frame_period_s, dt, "camera.frame_period_s")
+    return max(1, step_ticks // frame_ticks) if step_ticks % frame_ticks == 0 else 1

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance.config import Config, ConfigError
+from guidance.config import Config, frames_per_step, whole_ticks
 from guidance.models.fuel import FuelTable
 from guidance.planner import Belief, make_planner, shift_plan
 from guidance.tracker import Tracker
@@ -47,30 +47,21 @@ class MissionResult:
         return d
 
 
-def _ticks(period_s: float, dt_s: float, key: str) -> int:
-    n = period_s / dt_s
-    if abs(n - round(n)) > 1e-9 or round(n) < 1:
-        raise ConfigError(f"{key}: must be a whole multiple of sim.physics_dt_s ({dt_s}), "
-                          f"got {period_s}")
-    return int(round(n))
-
-
 def run_mission(cfg: Config, seed: int, record: bool = False,
                 record_beliefs: bool = False) -> MissionResult:
     """Fly one run of ``cfg`` from ``seed``; ``record`` keeps the trajectories."""
     rng = np.random.default_rng(seed)
     dt = cfg.sim.physics_dt_s
-    step_ticks = _ticks(cfg.planner.step_s, dt, "planner.step_s")
-    frame_ticks = _ticks(cfg.camera.frame_period_s, dt, "camera.frame_period_s")
-    replan_ticks = _ticks(cfg.planner.replan_period_s, dt, "planner.replan_period_s")
+    step_ticks = whole_ticks(cfg.planner.step_s, dt, "planner.step_s")
+    frame_ticks = whole_ticks(cfg.camera.frame_period_s, dt, "camera.frame_period_s")
+    replan_ticks = whole_ticks(cfg.planner.replan_period_s, dt, "planner.replan_period_s")
     n_ticks = int(round(cfg.scenario.duration_s / dt))
-    frames_per_step = max(1, step_ticks // frame_ticks) if step_ticks % frame_ticks == 0 else 1
 
     scen = make_scenario(cfg, rng)
     uav, targets = scen.uav, scen.targets.copy()
     camera = Camera(cfg)
     tracker = Tracker(cfg, scen.track_means, scen.track_covs, 0.0)
-    planner = make_planner(cfg, frames_per_step=frames_per_step)
+    planner = make_planner(cfg, frames_per_step=frames_per_step(cfg))
     fuel = FuelTable.paper()
     replan_steps = replan_ticks // step_ticks
 

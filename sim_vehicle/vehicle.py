@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance.config import Config, ConfigError
+from guidance.config import Config, whole_ticks
 from guidance.cue import Prior
 from guidance.models.fuel import FuelTable
 from guidance.thrust import ThrustModel
@@ -37,14 +37,6 @@ LOITER_BANK_DEG = 20.0
 SPEED_HOLD_TAU_S = 2.0                 # loiter: accel = (V_target - V) / tau, clipped
 PACK_VOLTAGE_V = 14.8                  # 4S LiPo, nominal, held fixed (SPEC)
 PACK_CAPACITY_MAH = 5000.0
-
-
-def ticks_of(period_s: float, dt_s: float, key: str) -> int:
-    n = period_s / dt_s
-    if abs(n - round(n)) > 1e-9 or round(n) < 1:
-        raise ConfigError(f"{key}: must be a whole multiple of the sim's {dt_s} s tick, "
-                          f"got {period_s}")
-    return int(round(n))
 
 
 @dataclass
@@ -89,9 +81,9 @@ class SimWorld:
         self.targets = self.scenario.targets.copy()
         self.camera = Camera(self.cfg)
         self.fuel = FuelTable.paper()
-        self.frame_ticks = ticks_of(self.cfg.camera.frame_period_s, self.dt_s,
+        self.frame_ticks = whole_ticks(self.cfg.camera.frame_period_s, self.dt_s,
                                     "camera.frame_period_s")
-        self.step_ticks = ticks_of(self.cfg.planner.step_s, self.dt_s, "planner.step_s")
+        self.step_ticks = whole_ticks(self.cfg.planner.step_s, self.dt_s, "planner.step_s")
         self.frames = 0
         self.detections = np.zeros(len(self.targets), dtype=int)
 
