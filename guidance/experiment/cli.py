@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
+from guidance.argtypes import json_safe
 from guidance.experiment.progress import Progress
 from guidance.experiment.runner import make_executor, run_sweep
 from guidance.experiment.stats import json_config_summary
@@ -22,16 +22,6 @@ from guidance.experiment.sweep import ExperimentError, load_sweep
 
 DEFAULT_DB = "experiments.sqlite"
 EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 1, 2, 130
-
-
-def _finite(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def experiment_summary(sweep, store: Store, runs: int, outcome) -> dict:
@@ -111,7 +101,7 @@ def cmd_experiment(args) -> int:
     finally:
         store.close()
     if args.json:
-        print(json.dumps(_finite(summary), allow_nan=False), flush=True)
+        print(json.dumps(json_safe(summary), allow_nan=False), flush=True)
     return code
 
 
