@@ -199,17 +199,22 @@ def config_from_dict(data: dict | None) -> Config:
     return _build(Config, data, "")
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and check a YAML configuration file."""
+def read_yaml(path: str | Path) -> Any:
+    """The document of a YAML file (``yaml.safe_load``); an unreadable file or bad YAML is a
+    one-line ``ConfigError`` naming the file."""
     try:
         text = Path(path).read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    return config_from_dict(data)
+
+
+def load_config(path: str | Path) -> Config:
+    """Read and check a YAML configuration file."""
+    return config_from_dict(read_yaml(path))
 
 
 def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:

@@ -35,9 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from guidance.config import Config, ConfigError, config_from_dict, with_overrides
+from guidance.config import Config, ConfigError, config_from_dict, read_yaml, with_overrides
 
 DEFAULT_RUNS = 500                    # paper VII: 500 Monte Carlo runs per configuration
 MAX_CONFIGS = 100_000
@@ -235,13 +233,9 @@ def _fmt(overrides: dict) -> str:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and expand a sweep file; any problem is one ``ExperimentError`` line."""
     try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ExperimentError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ExperimentError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        doc = read_yaml(path)
+    except ConfigError as exc:
+        raise ExperimentError(str(exc)) from None
     return sweep_from_dict(doc, str(path))
 
 
