@@ -10,7 +10,6 @@ then the plan's control for the current step is applied until the next tick.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -43,8 +42,8 @@ class MissionResult:
     history: dict = field(default_factory=dict, repr=False)
 
     def metrics(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "history"}
-        return d
+        """The SPEC's per-run metrics (everything but the history)."""
+        return {k: v for k, v in self.__dict__.items() if k != "history"}
 
 
 def run_mission(cfg: Config, seed: int, record: bool = False,
@@ -116,7 +115,7 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
     end_s = n_ticks * dt
     plan_ms = np.array(plan_s) * 1e3
     if record:
-        hist = {k: (np.array(v) if k not in ("beliefs",) and v else v) for k, v in hist.items()}
+        hist = {k: (np.array(v) if k != "beliefs" and v else v) for k, v in hist.items()}
     return MissionResult(
         seed=seed,
         energy_wh=energy_j / 3600.0,
@@ -131,7 +130,3 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
         plan_ms_max=float(plan_ms.max()),
         history=hist if (record or record_beliefs) else {},
     )
-
-
-def heading_deg(rad: float) -> float:
-    return math.degrees(rad) % 360.0
