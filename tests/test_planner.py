@@ -114,3 +114,15 @@ def test_slsqp_baseline_returns_a_feasible_plan_no_worse_than_its_start():
     res = SLSQPPlanner(model).plan(belief, warm)
     assert np.all(np.abs(res.controls[:, 1]) <= model.max_bank + 1e-9)
     assert res.cost <= model.problem(belief).cost(warm[None])[0] * (1 + 1e-9)
+
+
+def test_population_larger_than_the_seeds_is_filled_and_still_deterministic():
+    from guidance.planner.nbo import SearchSettings
+
+    model = CostModel.from_config(_cfg())
+    belief = _belief((250.0, -150.0), var=900.0)
+    st = SearchSettings(population=160, random_members=0, generations=5)   # > 88 seeds
+    a, b = NBOPlanner(model, st).plan(belief), NBOPlanner(model, st).plan(belief)
+    assert np.array_equal(a.controls, b.controls)
+    assert a.n_evals >= 160                                  # the whole population was scored
+    assert a.cost <= _brute_force(model, belief) * (1 + 1e-9)
