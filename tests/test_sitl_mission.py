@@ -26,7 +26,7 @@ from guidance.sitl import default_config, fly, plot
 pytestmark = pytest.mark.scenario
 
 DURATION_S = 120.0
-SPEEDUP = 40.0
+SPEEDUP = 20.0                 # guidance sitl's default; 40x is the measured edge (no margin)
 SPEC_KEYS = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
              "commands_sent", "plans", "plan_ms_median", "deadline_misses")
 
