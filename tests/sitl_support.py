@@ -204,3 +204,19 @@ def read_tlog(path: Path) -> list[tuple[float, object]]:
         out += [(usec * 1e-6, m) for m in msgs]
         i += n
     return out
+
+
+def fly_while(sim, daemon, sender, backstop_s: float = 60.0) -> None:
+    """Wait for the sim to finish while ``sender(stop_event)`` runs in a thread; then stop
+    the thread and the daemon (always, even when the wait fails)."""
+    import threading
+
+    stop = threading.Event()
+    t = threading.Thread(target=sender, args=(stop,), daemon=True)
+    t.start()
+    try:
+        sim.wait(backstop_s)
+    finally:
+        stop.set()
+        t.join(5.0)
+        daemon.stop()

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import socket
-import threading
 import time
 
 import numpy as np
@@ -21,6 +20,7 @@ import pytest
 from sitl_support import (
     LOCALHOST,
     Watcher,
+    fly_while,
     read_tlog,
     start_daemon,
     start_sim,
@@ -76,9 +76,9 @@ def test_flood_of_bad_traffic_is_counted_and_changes_nothing(tmp_path):
     daemon = start_daemon(tmp_path, cfg_path, f"udpin:{LOCALHOST}:{port}", cue=cue)
     sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{port}", speedup=20.0,
                     duration_s=80.0)
-    stop, sent = threading.Event(), [0]
+    sent = [0]
 
-    def flood():
+    def flood(stop):
         rng = np.random.default_rng(5)
         dgrams = _bad_datagrams(rng)
         end = time.monotonic() + 60.0                        # bounded even if the test hangs
@@ -89,14 +89,7 @@ def test_flood_of_bad_traffic_is_counted_and_changes_nothing(tmp_path):
                 sent[0] += len(dgrams)
                 time.sleep(0.004)                           # ~2500 datagrams a second
 
-    t = threading.Thread(target=flood, daemon=True)
-    t.start()
-    try:
-        sim.wait(60.0)
-    finally:
-        stop.set()
-        t.join(5.0)
-        daemon.stop()
+    fly_while(sim, daemon, flood)
     d = daemon.data()["summary"]
     link = d["link"]
     assert sent[0] > 5000

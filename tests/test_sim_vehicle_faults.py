@@ -9,12 +9,11 @@
 from __future__ import annotations
 
 import socket
-import threading
 import time
 
 import numpy as np
 import pytest
-from sitl_support import LOCALHOST, start_daemon, start_sim, write_config, write_cue
+from sitl_support import LOCALHOST, fly_while, start_daemon, start_sim, write_config, write_cue
 
 from bridge.dialect import fovtrack
 from bridge.link import free_udp_port
@@ -60,9 +59,9 @@ def _fly_with_injector(tmp_path, datagrams, *, signing: bool, duration_s=40.0):
     daemon = start_daemon(tmp_path, cfg_path, f"udpin:{LOCALHOST}:{port}", cue=cue, extra=extra)
     sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{port}", speedup=20.0,
                     duration_s=duration_s, outs=(f"udpin:{LOCALHOST}:{inj}",), extra=extra)
-    stop, sent = threading.Event(), [0]
+    sent = [0]
 
-    def inject():
+    def inject(stop):
         end = time.monotonic() + 60.0
         while "flying" not in sim.text() and time.monotonic() < end:
             time.sleep(0.05)                   # from when the sim listens ...
@@ -74,14 +73,7 @@ def _fly_with_injector(tmp_path, datagrams, *, signing: bool, duration_s=40.0):
                     sent[0] += 1
                 time.sleep(0.01)
 
-    t = threading.Thread(target=inject, daemon=True)
-    t.start()
-    try:
-        sim.wait(60.0)
-    finally:
-        stop.set()
-        t.join(5.0)
-        daemon.stop()
+    fly_while(sim, daemon, inject)
     return sim, daemon, sent[0]
 
 
