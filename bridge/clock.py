@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from bridge.codec import MAX_BOOT_S, FieldError
+from bridge.fields import MAX_BOOT_S, FieldError
 
 WRAP_S = 2**32 / 1000.0       # time_boot_ms period
 WRAP_WINDOW_S = 10.0

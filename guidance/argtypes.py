@@ -38,6 +38,11 @@ def nonnegative_number(text: str) -> float:
     return _number(text, float, "a number >= 0", lambda v: math.isfinite(v) and v >= 0)
 
 
+def system_id(text: str) -> int:
+    """A MAVLink system id: an integer 1..255."""
+    return _number(text, int, "an integer 1..255", lambda v: 1 <= v <= 255)
+
+
 def json_safe(obj):
     """Copy with non-finite floats as None (JSON has no NaN)."""
     if isinstance(obj, float):

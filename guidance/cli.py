@@ -234,15 +234,15 @@ def _daemon_form(argv: list[str]) -> bool:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if _daemon_form(argv):
-        from guidance import daemon
-        return daemon.main(argv)
+        from guidance import daemon_cli
+        return daemon_cli.main(argv)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         if args.command is None:
             if args.mavlink:
-                from guidance import daemon
-                return daemon.main(argv)
+                from guidance import daemon_cli
+                return daemon_cli.main(argv)
             raise UsageError("guidance: give a command (mission, bench, sitl, experiment, "
                              "report) or --mavlink URL (see --help)")
         if args.mavlink or args.daemon_config or args.tlog or args.signing_key:

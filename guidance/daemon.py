@@ -3,6 +3,8 @@
     guidance --mavlink URL [--config FILE] [--cue FILE] [--tlog FILE] [--signing-key FILE]
              [--autopilot ardupilot|px4] [--record FILE] [--plan-deadline S]
 
+(the command line is ``guidance.daemon_cli``; this module is the loop).
+
 The loop (``Daemon.run``): receive with a deadline (``Link.recv``), decode (``bridge.codec``;
 a NaN or out-of-range field drops the message and is counted), feed every stamp to the
 ``VehicleClock``, and step the ``GuidanceController`` (tracker and planner, no I/O):
@@ -27,7 +29,7 @@ step: the vehicle flew the previous plan's control that long). A stamp that goes
 than a second means the vehicle rebooted: the tracker restarts from the cue and the schedule
 from that moment.
 
-Profiles (``--autopilot``, ``bridge.codec.PROFILES``): the mode asked for once at the start
+Profiles (``--autopilot``, ``bridge.profiles.PROFILES``): the mode asked for once at the start
 (ArduPlane GUIDED at once; PX4 OFFBOARD after a second of setpoints, as PX4 requires), never
 again if the pilot leaves it; the type_mask (134 ArduPlane, 7 PX4); and on ArduPlane a
 MAV_CMD_GUIDED_CHANGE_SPEED to the speed the plan's step ends at whenever that changes.
@@ -36,13 +38,10 @@ SET_MESSAGE_INTERVAL asks for the SPEC's telemetry rates once.
 
 from __future__ import annotations
 
-import argparse
 import gc
 import json
 import logging
 import math
-import signal
-import sys
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
@@ -111,21 +110,21 @@ class Daemon:
 
     def __init__(self, link, cfg, prior, settings: DaemonSettings | None = None,
                  wall_clock=time.monotonic):
-        from bridge import codec
+        from bridge import codec, detections, fields, profiles
         from bridge.clock import VehicleClock
         from guidance.controller import GuidanceController
         from guidance.thrust import ThrustModel
 
-        self.codec = codec
+        self.codec, self.detections, self.fields = codec, detections, fields
         self.link = link
         self.cfg = cfg
         self.settings = st = settings or DaemonSettings()
-        self.profile = codec.PROFILES[st.profile]
+        self.profile = profiles.PROFILES[st.profile]
         self.wall = wall_clock
         self.clock = VehicleClock()
         self.ctl = GuidanceController(cfg, prior)
         self.thrust = ThrustModel.from_config(cfg)
-        self.assembler = codec.FrameAssembler()
+        self.assembler = detections.FrameAssembler()
         self.counters = DaemonCounters()
         self.cmd_period_s = 1.0 / st.command_rate_hz
         self._boot_zero_s = 0.0           # timeline time of boot time 0
@@ -138,7 +137,7 @@ class Daemon:
         self._lpn_seen = False
         self._gpi_warned = False
         o = cfg.origin
-        self.origin = codec.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
+        self.origin = fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
         self._frame_t: dict[int, float] = {}
         self._next_cmd_s: float | None = None
         self._last_cmd_ctrl: tuple | None = None
@@ -189,7 +188,7 @@ class Daemon:
         mtype = msg.get_type()
         try:
             value = codec.decode(msg)
-        except codec.FieldError as e:
+        except self.fields.FieldError as e:
             d = self.counters.rejected_fields
             d[mtype] = n = d.get(mtype, 0) + 1
             if n <= 3 or n % 100 == 0:
@@ -248,7 +247,7 @@ class Daemon:
         try:
             before = self.clock.now_s
             reading = self.clock.update(boot_s)
-        except self.codec.FieldError as e:
+        except self.fields.FieldError as e:
             d = self.counters.rejected_fields
             d["clock"] = d.get("clock", 0) + 1
             log.info("rejected a time stamp: %s", e)
@@ -270,7 +269,7 @@ class Daemon:
                 log.info("t=%.2f s: vehicle time went back to %.2f s: the vehicle rebooted; "
                          "restarting the tracker from the cue", reading.t_s, reading.boot_s)
                 self._event(reading.t_s, "reboot")
-                self.assembler = self.codec.FrameAssembler()
+                self.assembler = self.detections.FrameAssembler()
                 self._frame_t.clear()
                 self._states.clear()
                 self._rate.clear()
@@ -553,125 +552,3 @@ class Daemon:
     def write_record(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps({"summary": self.summary(), "samples": self.samples,
                                           "plans": self.plans, "events": self.events}))
-
-
-# ---- the command ----------------------------------------------------------------------------
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise _BadInput(f"{self.prog}: {message} (see --help)")
-
-
-class _BadInput(Exception):
-    pass
-
-
-def _number(lo: float, open_lo: bool = False):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-        if not math.isfinite(v) or (v <= lo if open_lo else v < lo):
-            raise argparse.ArgumentTypeError(f"must be {'>' if open_lo else '>='} {lo:g}, "
-                                             f"got {text}")
-        return v
-    return parse
-
-
-def _sysid(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer 1..255, got {text!r}") from None
-    if not 1 <= v <= 255:
-        raise argparse.ArgumentTypeError(f"must be an integer 1..255, got {v}")
-    return v
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="guidance", description="The guidance daemon: tracks ground targets with "
-                "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
-    p.add_argument("--mavlink", required=True, metavar="URL",
-                   help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
-    p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
-    p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
-                   "--cue-out writes one); default: diffuse around the local origin")
-    p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
-    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
-                   "or a passphrase, SHA-256 as MAVProxy)")
-    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="profile of the vehicle: mode, type_mask, speed command (default "
-                        "ardupilot, which the bundled sim-vehicle is)")
-    p.add_argument("--no-set-mode", action="store_true",
-                   help="never ask the vehicle for its control mode (switch it by hand)")
-    p.add_argument("--plan-deadline", type=_number(0.0, open_lo=True), default=0.5,
-                   metavar="S", help="vehicle seconds a plan may take after the instant it "
-                                     "answers before it counts as late (default 0.5)")
-    p.add_argument("--target-system", type=_sysid, default=1, metavar="N",
-                   help="the vehicle's system id (default 1)")
-    p.add_argument("--sysid", type=_sysid, default=1, metavar="N",
-                   help="our system id (default 1: the vehicle's own, as an onboard computer)")
-    p.add_argument("--record", metavar="FILE", help="write plans, estimates and counters as "
-                                                    "JSON at the end")
-    p.add_argument("--quiet", action="store_true", help="log warnings only")
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    import bridge
-
-    bridge.enable_mavlink2()
-    try:
-        args = build_parser().parse_args(argv)
-    except _BadInput as e:
-        print(str(e), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="%(name)s: %(message)s", stream=sys.stderr)
-
-    from bridge import codec
-    from bridge.link import Link, LinkError
-    from bridge.signing import Signing, SigningKeyError
-    from guidance.config import ConfigError, config_from_dict, load_config
-    from guidance.cue import CueError, Prior
-
-    try:
-        cfg = load_config(args.config) if args.config else config_from_dict({})
-        prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
-        signing = Signing.from_file(args.signing_key) if args.signing_key else None
-        link = Link(args.mavlink, source_system=args.sysid,
-                    source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
-                    target_system=args.target_system, signing=signing, tlog=args.tlog)
-        settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
-                                  plan_deadline_s=args.plan_deadline,
-                                  set_mode=not args.no_set_mode)
-        daemon = Daemon(link, cfg, prior, settings)
-    except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
-        where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \
-            and not str(e).startswith(str(args.config)) else ""
-        print(f"guidance: {where}{e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if not args.cue:
-        log.info("no --cue: starting from a diffuse prior around the local origin")
-    log.info("%s profile, %d target(s), listening on %s", args.autopilot, prior.n_targets,
-             args.mavlink)
-    daemon.warm_up()
-    signal.signal(signal.SIGTERM, lambda signum, frame: daemon.stop())
-    code = 0
-    try:
-        daemon.run()
-    except KeyboardInterrupt:
-        code = 130
-    finally:
-        s = daemon.summary()
-        log.info("stopped: %d plans (%d late), %d commands sent, %d frames, %d tracker "
-                 "restart(s)", s["plans"], s["deadline_misses"], s["commands_sent"],
-                 s["frames"], s["tracker_restarts"])
-        if args.record:
-            daemon.write_record(args.record)
-        link.close()
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -6,7 +6,7 @@
 
 Defaults: one target at 500 m, burn ratio 1:5, 400 s, speedup 20 (``default_config``). Both
 run as child processes of this one (``sys.executable -m sim_vehicle.cli`` and
-``-m guidance.daemon``) on a free loopback UDP port, the daemon listening as in the SPEC and the
+``-m guidance.daemon_cli``) on a free loopback UDP port, the daemon listening as in the SPEC and the
 sim sending to it; the sim starts its clock when it hears the daemon, flies ``duration`` seconds
 of vehicle time and exits; then the daemon is stopped (SIGTERM) and both records are read.
 
@@ -91,7 +91,7 @@ def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
     port = port or free_udp_port()
     env = _env()
     daemon = subprocess.Popen(
-        _python("guidance.daemon", "--mavlink", f"udpin:127.0.0.1:{port}", "--config", cfg_path,
+        _python("guidance.daemon_cli", "--mavlink", f"udpin:127.0.0.1:{port}", "--config", cfg_path,
                 "--cue", cue_path, "--tlog", report / "daemon.tlog",
                 "--record", report / "daemon.json", *daemon_args),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,

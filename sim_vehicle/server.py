@@ -17,7 +17,7 @@ for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTE
 DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
 anything else UNSUPPORTED). Ground-station handshakes: PARAM_REQUEST_LIST / _READ / PARAM_SET
 are answered from a small read-only parameter table, the mission protocol with an empty
-mission. A field that is NaN or out of range (``bridge.codec.FieldError``) drops its message and
+mission. A field that is NaN or out of range (``bridge.fields.FieldError``) drops its message and
 is counted; with a signing key, the links drop and count unsigned and badly signed frames.
 
 Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
@@ -38,7 +38,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from bridge import codec
+from bridge import codec, detections, fields, profiles
 from bridge.link import Link
 from bridge.signing import Signing
 from guidance.config import Config
@@ -121,7 +121,7 @@ class SimServer:
         self.autopilot = Autopilot(cfg, ThrustModel.from_config(cfg),
                                    attitude_timeout_s=settings.attitude_timeout_s,
                                    loiter_bank_rad=math.radians(settings.loiter_bank_deg))
-        self.origin = codec.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
+        self.origin = fields.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
                                       cfg.origin.alt_amsl_m)
         self.counters = SimCounters()
         self.period_us = dict(DEFAULT_PERIOD_US)
@@ -238,7 +238,7 @@ class SimServer:
         if w.frame_due():
             frame, detected, seq = w.observe()
             u = w.uav
-            self._send_camera(codec.encode_frame(frame, seq, u.north_m, u.east_m, w.altitude_m,
+            self._send_camera(detections.encode_frame(frame, seq, u.north_m, u.east_m, w.altitude_m,
                                                  u.bank_rad, 0.0, u.heading_rad))
             self.record["frames"].append({"t_s": t, "detected": detected.tolist(),
                                           "footprint_ne_m": frame.footprint_ne_m.tolist()})
@@ -340,7 +340,7 @@ class SimServer:
         mtype = msg.get_type()
         try:
             value = codec.decode(msg)
-        except codec.FieldError as e:
+        except fields.FieldError as e:
             _bump(self.counters.rejected_fields, mtype)
             n = self.counters.rejected_fields[mtype]
             if n <= 3 or n % 100 == 0:
@@ -356,7 +356,7 @@ class SimServer:
             if value.target_component not in (0, codec.MAV_COMP_ID_AUTOPILOT1):
                 _bump(self.counters.ignored, mtype)
                 return
-            axes = codec.arduplane_axes(value.type_mask)
+            axes = profiles.arduplane_axes(value.type_mask)
             self.autopilot.on_target(self.world.t_s, value.roll_rad, value.thrust_norm,
                                      axes.roll, axes.throttle)
         elif mtype == "COMMAND_LONG":

@@ -11,7 +11,7 @@ measurement noise in both.
 
 ``Autopilot`` is what an ArduPlane in GUIDED does with SET_ATTITUDE_TARGET (AUTOPILOTS.md):
 roll from the quaternion (clamped to the bank limit) and throttle from ``thrust`` when the
-type_mask says so (read as ArduPlane reads it, ``bridge.codec.arduplane_axes``), the thrust
+type_mask says so (read as ArduPlane reads it, ``bridge.profiles.arduplane_axes``), the thrust
 turned into a forward acceleration by the inverse of ``guidance.thrust.ThrustModel``; each
 target held for at most ``attitude_timeout_s`` (3 s) of vehicle time, then a loiter: a constant
 bank circle at the loiter bank, holding speed, until targets come back.

@@ -1,7 +1,7 @@
 """Helpers for the loopback tests of the sim vehicle, the daemon and ``guidance sitl``.
 
 Processes are started as a user would start them (``python -m sim_vehicle.cli``,
-``python -m guidance.daemon``) on ephemeral loopback ports. Every wait is bounded twice: in
+``python -m guidance.daemon_cli``) on ephemeral loopback ports. Every wait is bounded twice: in
 vehicle time (what the test is about) and by a wall-clock backstop that raises ``WaitTimeout``.
 """
 
@@ -115,7 +115,7 @@ def start_daemon(tmp: Path, cfg_path: Path, url: str, *, cue: Path | None = None
     if cue is not None:
         args += ["--cue", cue]
     log = tmp / f"{name}.log"
-    return Proc(_spawn("guidance.daemon", args, log), log, record)
+    return Proc(_spawn("guidance.daemon_cli", args, log), log, record)
 
 
 def write_cue(tmp: Path, cfg, seed: int) -> Path:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from bridge.clock import WRAP_S, VehicleClock
-from bridge.codec import FieldError
+from bridge.fields import FieldError
 
 pytestmark = pytest.mark.unit
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from bridge import codec
-from bridge.codec import FieldError, GeoOrigin
+from bridge import codec, detections, fields, profiles
 from bridge.dialect import fovtrack
+from bridge.fields import FieldError, GeoOrigin
 from guidance.models.camera import footprint_corners_ned_m, in_fov, points_in_quad
 from guidance.tracker.tracker import Frame, frame_problem
 
@@ -60,7 +60,7 @@ def test_global_position_degE7_mm_cm_s_cdeg():
     assert (g.vn_m_s, g.ve_m_s, g.vd_m_s) == pytest.approx((12.34, -5.67, 0.89), abs=0.5e-2)
     assert g.heading_deg == pytest.approx(271.25)
     unknown = wire(codec.encode_global_position_int(0, 0, 0, 0, 0, 0, 0, 0, None))
-    assert unknown.hdg == codec.UINT16_MAX and codec.decode(unknown).heading_deg is None
+    assert unknown.hdg == fields.UINT16_MAX and codec.decode(unknown).heading_deg is None
 
 
 def test_local_position_round_trip_is_float32_exact():
@@ -75,7 +75,7 @@ def test_battery_hJ_cA_mAh_mV():
                                          consumed_mah=713.4, voltage_v=14.8, remaining_pct=61))
     # 10.56 Wh = 380.16 hJ -> 380 hJ; 24.58 A = 2458 cA; 14.8 V = 14800 mV in cell 0
     assert (m.energy_consumed, m.current_battery, m.current_consumed) == (380, 2458, 713)
-    assert m.voltages[0] == 14800 and set(m.voltages[1:]) == {codec.UINT16_MAX}
+    assert m.voltages[0] == 14800 and set(m.voltages[1:]) == {fields.UINT16_MAX}
     b = codec.decode_battery_status(m)
     assert b.energy_consumed_wh == pytest.approx(380 / 36)
     assert b.current_a == pytest.approx(24.58) and b.consumed_mah == 713.0
@@ -111,8 +111,8 @@ def test_heartbeat_vehicle_rule():
         codec.MAV_TYPE_FIXED_WING, codec.MAV_AUTOPILOT_ARDUPILOTMEGA,
         codec.MAV_MODE_FLAG_SAFETY_ARMED | codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
         codec.ARDUPLANE_MODE_GUIDED)))
-    assert hb.armed and hb.is_vehicle and codec.ARDUPILOT.in_control_mode(hb)
-    assert not codec.PX4.in_control_mode(hb)
+    assert hb.armed and hb.is_vehicle and profiles.ARDUPILOT.in_control_mode(hb)
+    assert not profiles.PX4.in_control_mode(hb)
     gcs = codec.decode(wire(codec.encode_heartbeat(codec.MAV_TYPE_ONBOARD_CONTROLLER,
                                                    codec.MAV_AUTOPILOT_INVALID, 0, 0)))
     assert not gcs.is_vehicle and not gcs.armed
@@ -132,23 +132,23 @@ def test_attitude_target_quaternion_from_bank_only(bank):
 
 
 def test_type_masks_as_each_autopilot_reads_them():
-    A = codec.AxesUsed
+    A = profiles.AxesUsed
     # ArduPlane: 134 roll + throttle (pitch to TECS, yaw off); 132 roll + pitch; 198 roll only
-    assert codec.arduplane_axes(codec.TYPE_MASK_ARDUPLANE) == A(True, False, False, True)
-    assert codec.arduplane_axes(132) == A(True, True, False, True)
-    assert codec.arduplane_axes(198) == A(True, False, False, False)
-    assert codec.arduplane_axes(0) == A(True, True, True, True)     # yaw would hit the rudder
+    assert profiles.arduplane_axes(codec.TYPE_MASK_ARDUPLANE) == A(True, False, False, True)
+    assert profiles.arduplane_axes(132) == A(True, True, False, True)
+    assert profiles.arduplane_axes(198) == A(True, False, False, False)
+    assert profiles.arduplane_axes(0) == A(True, True, True, True)     # yaw would hit the rudder
     # PX4: 7 = body rates ignored, quaternion and thrust taken; 134 would drop the attitude
-    assert codec.px4_axes(codec.TYPE_MASK_PX4) == A(True, True, True, True)
-    assert codec.px4_axes(134) == A(False, False, False, True)
+    assert profiles.px4_axes(codec.TYPE_MASK_PX4) == A(True, True, True, True)
+    assert profiles.px4_axes(134) == A(False, False, False, True)
 
 
 def test_profiles_mode_and_speed_commands():
-    m = codec.decode(wire(codec.ARDUPILOT.set_mode(1, 1)))
+    m = codec.decode(wire(profiles.ARDUPILOT.set_mode(1, 1)))
     assert m.command == codec.MAV_CMD_DO_SET_MODE and m.params[:2] == (1.0, 15.0)
-    m = codec.decode(wire(codec.PX4.set_mode(1, 1)))
-    assert m.params[:2] == (1.0, 6.0) and codec.PX4.heartbeat_custom_mode == 6 << 16
-    s = codec.decode(wire(codec.ARDUPILOT.change_speed(1, 1, 18.0, 2.0)))
+    m = codec.decode(wire(profiles.PX4.set_mode(1, 1)))
+    assert m.params[:2] == (1.0, 6.0) and profiles.PX4.heartbeat_custom_mode == 6 << 16
+    s = codec.decode(wire(profiles.ARDUPILOT.change_speed(1, 1, 18.0, 2.0)))
     assert (s.command, s.params[:3]) == (43000, (0.0, 18.0, 2.0))
     i = codec.decode(wire(codec.encode_set_message_interval(1, 1, 30, 20.0)))
     assert (i.command, i.params[:2]) == (511, (30.0, 50000.0))   # 20 Hz = 50000 us
@@ -172,8 +172,8 @@ def make_frame(geo, n: int, t_s: float = 10.5) -> Frame:
     return Frame(t_s=t_s, positions_ne_m=pos.reshape(n, 2), covs_ne_m2=covs, footprint_ne_m=fp)
 
 
-def assemble(msgs) -> codec.AssembledFrame:
-    asm = codec.FrameAssembler()
+def assemble(msgs) -> detections.AssembledFrame:
+    asm = detections.FrameAssembler()
     done = [asm.add(codec.decode(wire(m))) for m in msgs]
     assert all(d is None for d in done[:-1]) and done[-1] is not None
     return done[-1]
@@ -182,7 +182,7 @@ def assemble(msgs) -> codec.AssembledFrame:
 @pytest.mark.parametrize("n", [0, 1, 3])
 def test_frame_round_trip_to_tracker_frame(geo, n):
     frame = make_frame(geo, n)
-    msgs = codec.encode_frame(frame, 77, **POSE)
+    msgs = detections.encode_frame(frame, 77, **POSE)
     assert len(msgs) == n + 1 and msgs[0].det_count == n
     got = assemble(msgs).to_tracker_frame()
     assert frame_problem(got) is None
@@ -195,7 +195,7 @@ def test_frame_round_trip_to_tracker_frame(geo, n):
 
 def test_frame_pose_reproduces_the_footprint_test(geo):
     """The pose sent beside the corners gives the same in-view answer as the corners."""
-    h = codec.decode(wire(codec.encode_frame(make_frame(geo, 0), 1, **POSE)[0]))
+    h = codec.decode(wire(detections.encode_frame(make_frame(geo, 0), 1, **POSE)[0]))
     pts = h.footprint_ne_m.mean(axis=0) + np.random.default_rng(5).uniform(-400, 400, (400, 2))
     quad = points_in_quad(pts, np.array(h.footprint_ne_m))
     proj = np.array([in_fov(p[0] - h.camera_north_m, p[1] - h.camera_east_m, h.camera_height_m,
@@ -206,9 +206,9 @@ def test_frame_pose_reproduces_the_footprint_test(geo):
 
 
 def test_assembler_order_duplicates_losses(geo):
-    msgs = [codec.decode(wire(m)) for m in codec.encode_frame(make_frame(geo, 2), 5, **POSE)]
+    msgs = [codec.decode(wire(m)) for m in detections.encode_frame(make_frame(geo, 2), 5, **POSE)]
     header, d0, d1 = msgs
-    asm = codec.FrameAssembler(max_pending=2)
+    asm = detections.FrameAssembler(max_pending=2)
     assert asm.add(d1) is None and asm.add(d0) is None       # detections before their header
     out = asm.add(header)
     assert [d.index for d in out.detections] == [0, 1]
@@ -216,13 +216,14 @@ def test_assembler_order_duplicates_losses(geo):
     assert asm.duplicates == 2
     # a frame whose detection was lost is dropped once newer frames push it out, never
     # delivered as "saw nothing"
-    lost = codec.decode(wire(codec.encode_frame(make_frame(geo, 1), 6, **POSE)[0]))
+    lost = codec.decode(wire(detections.encode_frame(make_frame(geo, 1), 6, **POSE)[0]))
     assert asm.add(lost) is None
     for seq in (7, 8):
-        assert asm.add(codec.decode(wire(codec.encode_frame(make_frame(geo, 0), seq, **POSE)[0])))
+        header = detections.encode_frame(make_frame(geo, 0), seq, **POSE)[0]
+        assert asm.add(codec.decode(wire(header)))
     assert asm.dropped_incomplete == 0
-    asm.add(codec.decode(wire(codec.encode_frame(make_frame(geo, 1), 9, **POSE)[0])))
-    asm.add(codec.decode(wire(codec.encode_frame(make_frame(geo, 1), 10, **POSE)[0])))
+    asm.add(codec.decode(wire(detections.encode_frame(make_frame(geo, 1), 9, **POSE)[0])))
+    asm.add(codec.decode(wire(detections.encode_frame(make_frame(geo, 1), 10, **POSE)[0])))
     assert asm.dropped_incomplete == 1 and asm.completed == 3
 
 
@@ -302,7 +303,7 @@ def test_encoders_refuse_what_the_wire_cannot_say():
     with pytest.raises(FieldError):
         codec.encode_attitude(-1.0, 0, 0, 0)                        # before boot
     with pytest.raises(FieldError):
-        codec.encode_detection(1.0, 1, 0, (0.0, float("inf")), np.eye(2))
+        detections.encode_detection(1.0, 1, 0, (0.0, float("inf")), np.eye(2))
 
 
 def test_decode_of_unhandled_type_is_none():
@@ -315,7 +316,7 @@ def test_geodetic_local_round_trip_and_scale():
     lat, lon, alt = o.to_geodetic(1000.0, -2500.0, -200.0)
     assert o.to_ned(lat, lon, alt) == pytest.approx((1000.0, -2500.0, -200.0), abs=1e-6)
     assert alt == 500.0
-    assert o.to_geodetic(codec.M_PER_DEG_LAT, 0, 0)[0] == pytest.approx(40.0)
+    assert o.to_geodetic(fields.M_PER_DEG_LAT, 0, 0)[0] == pytest.approx(40.0)
     with pytest.raises(FieldError):
         GeoOrigin(lat_deg=91.0)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge import codec
+from bridge import codec, detections
 from bridge.dialect import fovtrack
 from bridge.link import Link, free_udp_port
 from bridge.signing import Signing, key_from_passphrase, wall_timestamp
@@ -142,9 +142,9 @@ def test_detection_frames_over_the_link(pair, links, geo):
                     np.array([np.diag([25.0, 16.0]), np.diag([9.0, 9.0])]), fp),
               Frame(14.0, np.zeros((0, 2)), np.zeros((0, 2, 2)), fp)]   # looked, saw nothing
     for seq, f in enumerate(frames):
-        for msg in codec.encode_frame(f, seq, 0.0, 0.0, 500.0, 0.2, 0.0, 0.5):
+        for msg in detections.encode_frame(f, seq, 0.0, 0.0, 500.0, 0.2, 0.0, 0.5):
             assert camera.send(msg)
-    asm, done = codec.FrameAssembler(), []
+    asm, done = detections.FrameAssembler(), []
     backstop = time.monotonic() + 3.0
     while len(done) < 2:
         if time.monotonic() > backstop:

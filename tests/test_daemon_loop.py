@@ -9,7 +9,7 @@ from collections import deque
 import numpy as np
 import pytest
 
-from bridge import codec
+from bridge import codec, detections, fields
 from bridge.dialect import fovtrack
 from bridge.link import LinkCounters
 from guidance.config import config_from_dict
@@ -64,7 +64,7 @@ class ScriptedVehicle:
         self.mode = mode
         self.local = True                  # False: GLOBAL_POSITION_INT only
         o = cfg.origin
-        self.origin = codec.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
+        self.origin = fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
 
     def heartbeat(self):
         return _from(codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING, self.d.profile.autopilot,
@@ -90,7 +90,7 @@ class ScriptedVehicle:
                         t, lat, lon, alt, 500.0, vn, ve, 0.0, None)))
             if w.frame_due():
                 frame, _, seq = w.observe()
-                msgs += [_from(m, 100) for m in codec.encode_frame(
+                msgs += [_from(m, 100) for m in detections.encode_frame(
                     frame, seq, u.north_m, u.east_m, 500.0, u.bank_rad, 0.0, u.heading_rad)]
             for m in msgs:
                 self.link.inbox.append(m)
@@ -118,7 +118,7 @@ def test_command_stream_at_10_hz_with_the_profile_mask():
     assert stamps == sorted(stamps) and all(s % 100 == 0 for s in stamps)   # the 10 Hz grid
     for c in cmds:
         assert c.type_mask == codec.TYPE_MASK_ARDUPLANE and 0.0 <= c.thrust <= 1.0
-        roll, pitch, yaw = codec.quat_to_euler(c.q)
+        roll, pitch, yaw = fields.quat_to_euler(c.q)
         assert pitch == pytest.approx(0.0, abs=1e-7) and yaw == pytest.approx(0.0, abs=1e-7)
     plan = d.plans[0]
     assert plan["t_s"] == 0.0 and plan["frames_per_step"] == 1

@@ -1,0 +1,99 @@
+"""Autopilot profiles: how ArduPlane (GUIDED) and PX4 (OFFBOARD) read what the daemon sends.
+
+``AutopilotProfile`` holds the mode, type_mask and speed command of one autopilot family;
+``arduplane_axes`` / ``px4_axes`` say which parts of a SET_ATTITUDE_TARGET each one obeys
+(facts in the project's AUTOPILOTS notes; check them against the firmware a user names).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from bridge.codec import (
+    ARDUPLANE_MODE_GUIDED,
+    MAV_AUTOPILOT_ARDUPILOTMEGA,
+    MAV_AUTOPILOT_PX4,
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_GUIDED_CHANGE_SPEED,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    PX4_MAIN_MODE_OFFBOARD,
+    TYPE_MASK_ARDUPLANE,
+    TYPE_MASK_PX4,
+    TYPEMASK_ATTITUDE_IGNORE,
+    TYPEMASK_THROTTLE_IGNORE,
+    Heartbeat,
+    encode_command_long,
+)
+from bridge.fields import MAX_SPEED_M_S, ranged
+
+
+@dataclass(frozen=True)
+class AxesUsed:
+    """Which parts of a SET_ATTITUDE_TARGET a receiver takes."""
+
+    roll: bool
+    pitch: bool
+    yaw: bool
+    throttle: bool
+
+
+def arduplane_axes(type_mask: int) -> AxesUsed:
+    """ArduPlane's reading of type_mask (GUIDED): invert, then rate bits select Euler angles."""
+    inv = (type_mask ^ 0xFF) & 0xFF
+    att = inv & 0b10000111
+    all_angles = att == 0b10000000
+    return AxesUsed(roll=bool(att & 0b10000001) or all_angles,
+                    pitch=bool(att & 0b10000010) or all_angles,
+                    yaw=bool(att & 0b10000100) or all_angles,
+                    throttle=bool(inv & 0b01000000))
+
+
+def px4_axes(type_mask: int) -> AxesUsed:
+    """PX4's (standard) reading: the whole quaternion unless bit 128, thrust unless bit 64."""
+    att = not type_mask & TYPEMASK_ATTITUDE_IGNORE
+    return AxesUsed(roll=att, pitch=att, yaw=att, throttle=not type_mask & TYPEMASK_THROTTLE_IGNORE)
+
+
+@dataclass(frozen=True)
+class AutopilotProfile:
+    """What the daemon says to one autopilot family (values from AUTOPILOTS.md; check them
+    against the firmware a user names).
+
+    ``mode_base``/``mode_custom``: MAV_CMD_DO_SET_MODE param1/param2 for the mode that obeys
+    SET_ATTITUDE_TARGET; ``heartbeat_custom_mode``: the heartbeat's custom_mode in that mode.
+    """
+
+    name: str
+    autopilot: int
+    type_mask: int
+    mode_base: int
+    mode_custom: int
+    heartbeat_custom_mode: int
+    speed_command: int
+
+    def in_control_mode(self, hb: Heartbeat) -> bool:
+        return hb.autopilot == self.autopilot and hb.custom_mode == self.heartbeat_custom_mode
+
+    def set_mode(self, target_system: int, target_component: int):
+        return encode_command_long(target_system, target_component, MAV_CMD_DO_SET_MODE,
+                                   (self.mode_base, self.mode_custom))
+
+    def change_speed(self, target_system: int, target_component: int, airspeed_m_s: float,
+                     slew_m_s2: float = 0.0):
+        """ArduPlane: MAV_CMD_GUIDED_CHANGE_SPEED (0 = airspeed, m/s, slew m/s^2; repeating
+        the same value does nothing). PX4: MAV_CMD_DO_CHANGE_SPEED (0 = airspeed, m/s,
+        throttle -1 = no change)."""
+        v = ranged("COMMAND_LONG", "airspeed_m_s", airspeed_m_s, 0.0, MAX_SPEED_M_S)
+        third = slew_m_s2 if self.speed_command == MAV_CMD_GUIDED_CHANGE_SPEED else -1.0
+        return encode_command_long(target_system, target_component, self.speed_command,
+                                   (0.0, v, third))
+
+
+ARDUPILOT = AutopilotProfile("ardupilot", MAV_AUTOPILOT_ARDUPILOTMEGA, TYPE_MASK_ARDUPLANE,
+                             MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_GUIDED,
+                             ARDUPLANE_MODE_GUIDED, MAV_CMD_GUIDED_CHANGE_SPEED)
+PX4 = AutopilotProfile("px4", MAV_AUTOPILOT_PX4, TYPE_MASK_PX4,
+                       MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD,
+                       PX4_MAIN_MODE_OFFBOARD << 16, MAV_CMD_DO_CHANGE_SPEED)
+PROFILES = {p.name: p for p in (ARDUPILOT, PX4)}

@@ -1,0 +1,116 @@
+"""``guidance --mavlink URL ...``: the daemon's command line around ``guidance.daemon.Daemon``.
+
+Parses the flags (a bad one is a one-line error and exit 2), loads the configuration, the
+cue and the signing key, opens the link, warms the planner up and runs the loop until
+Ctrl-C or SIGTERM; then logs a summary and writes ``--record``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+
+from guidance import argtypes
+from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
+
+log = logging.getLogger("guidance")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise _BadInput(f"{self.prog}: {message} (see --help)")
+
+
+class _BadInput(Exception):
+    pass
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="guidance", description="The guidance daemon: tracks ground targets with "
+                "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
+    p.add_argument("--mavlink", required=True, metavar="URL",
+                   help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
+    p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
+    p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
+                   "--cue-out writes one); default: diffuse around the local origin")
+    p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
+    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
+                   "or a passphrase, SHA-256 as MAVProxy)")
+    p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
+                   help="profile of the vehicle: mode, type_mask, speed command (default "
+                        "ardupilot, which the bundled sim-vehicle is)")
+    p.add_argument("--no-set-mode", action="store_true",
+                   help="never ask the vehicle for its control mode (switch it by hand)")
+    p.add_argument("--plan-deadline", type=argtypes.positive_number, default=0.5,
+                   metavar="S", help="vehicle seconds a plan may take after the instant it "
+                                     "answers before it counts as late (default 0.5)")
+    p.add_argument("--target-system", type=argtypes.system_id, default=1, metavar="N",
+                   help="the vehicle's system id (default 1)")
+    p.add_argument("--sysid", type=argtypes.system_id, default=1, metavar="N",
+                   help="our system id (default 1: the vehicle's own, as an onboard computer)")
+    p.add_argument("--record", metavar="FILE", help="write plans, estimates and counters as "
+                                                    "JSON at the end")
+    p.add_argument("--quiet", action="store_true", help="log warnings only")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    import bridge
+
+    bridge.enable_mavlink2()
+    try:
+        args = build_parser().parse_args(argv)
+    except _BadInput as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(name)s: %(message)s", stream=sys.stderr)
+
+    from bridge import codec
+    from bridge.link import Link, LinkError
+    from bridge.signing import Signing, SigningKeyError
+    from guidance.config import ConfigError, config_from_dict, load_config
+    from guidance.cue import CueError, Prior
+
+    try:
+        cfg = load_config(args.config) if args.config else config_from_dict({})
+        prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
+        signing = Signing.from_file(args.signing_key) if args.signing_key else None
+        link = Link(args.mavlink, source_system=args.sysid,
+                    source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
+                    target_system=args.target_system, signing=signing, tlog=args.tlog)
+        settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
+                                  plan_deadline_s=args.plan_deadline,
+                                  set_mode=not args.no_set_mode)
+        daemon = Daemon(link, cfg, prior, settings)
+    except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
+        where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \
+            and not str(e).startswith(str(args.config)) else ""
+        print(f"guidance: {where}{e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if not args.cue:
+        log.info("no --cue: starting from a diffuse prior around the local origin")
+    log.info("%s profile, %d target(s), listening on %s", args.autopilot, prior.n_targets,
+             args.mavlink)
+    daemon.warm_up()
+    signal.signal(signal.SIGTERM, lambda signum, frame: daemon.stop())
+    code = 0
+    try:
+        daemon.run()
+    except KeyboardInterrupt:
+        code = 130
+    finally:
+        s = daemon.summary()
+        log.info("stopped: %d plans (%d late), %d commands sent, %d frames, %d tracker "
+                 "restart(s)", s["plans"], s["deadline_misses"], s["commands_sent"],
+                 s["frames"], s["tracker_restarts"])
+        if args.record:
+            daemon.write_record(args.record)
+        link.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
