@@ -17,8 +17,10 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from guidance import argtypes
@@ -113,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override one configuration key, e.g. scenario.altitude_m=200 "
                         "(repeatable)")
+    m.add_argument("--plot", metavar="FILE", help="write a map of the run (PNG): the UAV's "
+                   "path, true and estimated targets, footprints that saw one (needs the "
+                   "plots extra)")
     m.add_argument("--json", action="store_true",
                    help="print the metrics as one JSON object on the last line")
 
@@ -170,8 +175,10 @@ def cmd_mission(args) -> int:
     from guidance.mission import run_mission
 
     cfg = resolve_config(args.config, args.set)
+    if args.plot:
+        _check_plot_target(args.plot)
     t0 = time.perf_counter()
-    res = run_mission(cfg, args.seed)
+    res = run_mission(cfg, args.seed, record=bool(args.plot))
     wall_s = time.perf_counter() - t0
     sc, pl = cfg.scenario, cfg.planner
     out = {
@@ -193,9 +200,37 @@ def cmd_mission(args) -> int:
     print(f"  plans           {res.plans}, {res.plan_ms_median:.2f} ms median, "
           f"{res.plan_ms_max:.2f} ms max")
     print(f"  wall time       {wall_s:.2f} s")
+    if args.plot:
+        print(f"  map             {_plot_mission(args.plot, res, cfg, args.seed)}")
     if args.json:
         _print_json(out)
     return 0
+
+
+def _check_plot_target(path: str) -> None:
+    """Refuse before flying: a missing matplotlib or a directory that is not there."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        raise UsageError("guidance mission: --plot needs matplotlib (pip install "
+                         "'fovtrack[plots]')") from None
+    parent = Path(path).expanduser().resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"guidance mission: --plot {path}: directory {parent.name!r} does "
+                         f"not exist")
+
+
+def _plot_mission(path: str, res, cfg, seed: int) -> str:
+    from guidance import mapview
+
+    h = res.history
+    sc, pl = cfg.scenario, cfg.planner
+    looks = [(fp, bool(np.any(d))) for fp, d in zip(h["footprint"], h["detected"], strict=True)]
+    title = (f"mission seed {seed}: {cfg.mode} {pl.kind} {pl.lambda1:g}:{pl.lambda2:g}, "
+             f"{sc.altitude_m:g} m, {res.energy_wh:.2f} Wh, observed "
+             + ", ".join(f"{o:.0f}" for o in res.observed_pct) + " %")
+    return str(mapview.draw(path, h["uav"][:, :2], h["targets"][:, :, :2], looks, title,
+                            h["means"][:, :, :2]))
 
 
 def cmd_bench_planner(args) -> int:

@@ -211,45 +211,19 @@ def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
 
 def plot(report: Path) -> Path:
     """trajectory.png: map view (east right, north up) of the UAV, the targets and the looks."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from guidance import mapview
 
     sim = json.loads((report / "sim.json").read_text())
     daemon = json.loads((report / "daemon.json").read_text())
     path = np.array(sim["path"])                           # (n, 3) t, north, east
     truth = np.array([st["targets"] for st in sim["steps"]])   # (n_steps, n_t, 4)
-    fig, ax = plt.subplots(figsize=(8, 8))
-    for f in sim["frames"]:
-        if any(f["detected"]):
-            fp = np.array(f["footprint_ne_m"] + f["footprint_ne_m"][:1])
-            ax.fill(fp[:, 1], fp[:, 0], color="tab:green", alpha=0.06, lw=0)
-            ax.plot(fp[:, 1], fp[:, 0], color="tab:green", alpha=0.25, lw=0.5)
-    ax.plot(path[:, 2], path[:, 1], color="tab:blue", lw=1.0, label="UAV")
-    ax.plot(path[0, 2], path[0, 1], "o", color="tab:blue")
-    colours = ["tab:red", "tab:purple", "tab:orange", "tab:brown"]
-    est = [np.array(s["means"]) for s in daemon["samples"]]
-    for i in range(truth.shape[1]):
-        c = colours[i % len(colours)]
-        ax.plot(truth[:, i, 1], truth[:, i, 0], color=c, lw=2.0, label=f"target {i} true")
-        if est:
-            e = np.array([m[i] for m in est])
-            ax.plot(e[:, 1], e[:, 0], ".", color=c, ms=3, alpha=0.7,
-                    label=f"target {i} estimated")
-    ax.plot([], [], color="tab:green", alpha=0.4, label="footprint of a detection")
+    est = [s["means"] for s in daemon["samples"]]
+    looks = [(np.array(f["footprint_ne_m"]), any(f["detected"])) for f in sim["frames"]]
     s = sim["summary"]
-    ax.set_title(f"SITL seed {s['seed']}: {s['t_s']:.0f} s, {s['energy_wh']:.2f} Wh, observed "
-                 + ", ".join(f"{p:.0f}" for p in s["observed_pct"]) + " %")
-    ax.set_xlabel("east (m)")
-    ax.set_ylabel("north (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(loc="best", fontsize=8)
-    ax.grid(True, alpha=0.3)
-    out = report / "trajectory.png"
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    title = (f"SITL seed {s['seed']}: {s['t_s']:.0f} s, {s['energy_wh']:.2f} Wh, observed "
+             + ", ".join(f"{p:.0f}" for p in s["observed_pct"]) + " %")
+    return mapview.draw(report / "trajectory.png", path[:, 1:3], truth[:, :, :2], looks, title,
+                        np.array(est)[:, :, :2] if est else None)
 
 
 # ---- the command ----------------------------------------------------------------------------

@@ -46,6 +46,30 @@ def test_mission_json_last_line(capsys):
     assert len(res["observed_pct"]) == 1 and math.isfinite(res["energy_wh"])
 
 
+@pytest.mark.scenario
+def test_mission_plot_writes_a_png_of_the_same_run(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "map.png"
+    args = ["mission", "--set", "scenario.duration_s=40", "--seed", "3", "--json"]
+    assert main(args) == 0
+    plain = _last_json(capsys.readouterr().out)
+    assert main([*args, "--plot", str(png)]) == 0
+    plotted = _last_json(capsys.readouterr().out)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    # recording the history for the map does not change the run
+    for key in ("energy_wh", "error_m_mean", "observed_pct", "plans"):
+        assert plotted[key] == plain[key]
+
+
+@pytest.mark.unit
+def test_mission_plot_into_a_missing_directory_is_refused_before_flying(tmp_path, capsys):
+    target = tmp_path / "no" / "map.png"
+    rc = main(["mission", "--plot", str(target)])
+    out, err = capsys.readouterr()
+    assert rc == 2 and "does not exist" in _one_line(err)
+    assert out == "" and not target.parent.exists()
+
+
 @pytest.mark.unit
 @pytest.mark.parametrize("args, named", [
     (["--set", "scenario.nope=1"], "scenario.nope"),
