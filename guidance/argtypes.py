@@ -1,14 +1,27 @@
-"""Command-line value types and JSON output shared by every entry point.
+"""Command-line value types, the one-line-error parser and JSON output shared by every entry
+point.
 
-Each type raises ``argparse.ArgumentTypeError`` with what is allowed and what was given, so
-the parsers' one-line errors read the same everywhere (``--seed: must be an integer >= 0,
-got -1``).
+Each type raises ``argparse.ArgumentTypeError`` with what is allowed and what was given, and
+``OneLineParser`` turns any parse error into a ``UsageError`` of one line (no usage dump), so
+the errors read the same everywhere (``guidance mission: argument --seed: must be an integer
+>= 0, got -1 (see --help)``) and every command exits 2 on them.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+
+
+class UsageError(Exception):
+    """Bad input from the command line: reported as one line, exit code 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump), raised as ``UsageError``."""
+
+    def error(self, message: str):
+        raise UsageError(f"{self.prog}: {message} (see --help)")
 
 
 def _number(text: str, kind, allowed: str, ok) -> float | int:

@@ -24,21 +24,10 @@ import numpy as np
 import yaml
 
 from guidance import argtypes
-from guidance.argtypes import json_safe
+from guidance.argtypes import OneLineParser, UsageError, json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2
-
-
-class UsageError(Exception):
-    """Bad input from the command line: reported as one line, exit code 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error (no usage dump) and exit code 2."""
-
-    def error(self, message: str):
-        raise UsageError(f"{self.prog}: {message} (see --help)")
 
 
 def _parse_value(text: str) -> Any:
@@ -94,7 +83,7 @@ def resolve_config(path: str | None, sets: list[str]) -> Config:
 # --------------------------------------------------------------------------- the parser
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="guidance",
+    p = OneLineParser(prog="guidance",
                 description="UAV moving-target tracking guidance (POMDP / NBO). With no "
                             "subcommand and --mavlink, the guidance daemon (guidance --mavlink "
                             "URL --help for its options).")
@@ -104,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="daemon configuration (YAML)")
     p.add_argument("--tlog", metavar="FILE", help="daemon telemetry log")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
 
     m = sub.add_parser("mission", help="fly one in-process mission (no MAVLink) and print "
                                        "its metrics")
@@ -122,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the metrics as one JSON object on the last line")
 
     b = sub.add_parser("bench", help="benchmarks")
-    bsub = b.add_subparsers(dest="bench", metavar="WHAT", parser_class=_Parser)
+    bsub = b.add_subparsers(dest="bench", metavar="WHAT", parser_class=OneLineParser)
     bsub.required = True
     bp = bsub.add_parser("planner", help="our planner against the SLSQP baseline and a "
                                          "reference optimum, on a stored corpus of beliefs")

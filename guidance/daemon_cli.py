@@ -18,18 +18,11 @@ from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
 log = logging.getLogger("guidance")
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise _BadInput(f"{self.prog}: {message} (see --help)")
-
-
-class _BadInput(Exception):
-    pass
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="guidance", description="The guidance daemon: tracks ground targets with "
-                "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
+    p = argtypes.OneLineParser(
+        prog="guidance",
+        description="The guidance daemon: tracks ground targets with "
+                    "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
     p.add_argument("--mavlink", required=True, metavar="URL",
                    help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
     p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
@@ -62,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     bridge.enable_mavlink2()
     try:
         args = build_parser().parse_args(argv)
-    except _BadInput as e:
+    except argtypes.UsageError as e:
         print(str(e), file=sys.stderr)
         return EXIT_BAD_INPUT
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,

@@ -227,18 +227,11 @@ def plot(report: Path) -> Path:
 
 
 # ---- the command ----------------------------------------------------------------------------
-class _BadInput(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise _BadInput(f"{self.prog}: {message} (see --help)")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="guidance sitl", description="Fly one mission with the bundled sim "
-                "vehicle and the guidance daemon over loopback MAVLink, and write a report.")
+    p = argtypes.OneLineParser(
+        prog="guidance sitl",
+        description="Fly one mission with the bundled sim "
+                    "vehicle and the guidance daemon over loopback MAVLink, and write a report.")
     p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: one target "
                    "at 500 m, ratio 1:5, 400 s)")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
@@ -330,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     bridge.enable_mavlink2()
     try:
         a = build_parser().parse_args(argv)
-    except _BadInput as e:
+    except argtypes.UsageError as e:
         print(str(e), file=sys.stderr)
         return EXIT_BAD_INPUT
     try:

@@ -25,19 +25,16 @@ from guidance import argtypes
 EXIT_BAD_INPUT = 2
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise SystemExit(_fail(f"{self.prog}: {message} (see --help)"))
-
-
 def _fail(text: str) -> int:
     print(text, file=sys.stderr)
     return EXIT_BAD_INPUT
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="sim-vehicle", description="Simulated fixed-wing UAV, ground targets and a "
-                "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
+    p = argtypes.OneLineParser(
+        prog="sim-vehicle",
+        description="Simulated fixed-wing UAV, ground targets and a "
+                    "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
     p.add_argument("--mavlink", required=True, metavar="URL",
                    help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
                         "daemon listens)")
@@ -75,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     bridge.enable_mavlink2()
     try:
         args = build_parser().parse_args(argv)
-    except SystemExit as e:
-        return e.code if isinstance(e.code, int) else EXIT_BAD_INPUT
+    except argtypes.UsageError as e:
+        return _fail(str(e))
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
                         format="%(name)s: %(message)s", stream=sys.stderr)
 
