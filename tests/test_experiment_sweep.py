@@ -38,7 +38,7 @@ def test_robust_grid_is_the_same_grid_in_robust_mode():
 
 
 @pytest.mark.unit
-@pytest.mark.parametrize("name", ["baselines", "smoke", "one_altitude"])
+@pytest.mark.parametrize("name", ["baselines", "smoke", "one_altitude", "robust_beyond"])
 def test_shipped_sweeps_load(name):
     sw = load_sweep(CONFIGS / f"{name}.yaml")
     assert len({c.hash for c in sw.configs}) == len(sw.configs) > 0
@@ -47,6 +47,16 @@ def test_shipped_sweeps_load(name):
         assert kinds == {"slsqp", "lead_pursuit", "vector_field", "greedy_worst",
                          "straight_level"}
         assert len(sw.configs) == 30
+    if name == "robust_beyond":            # the robust grid's scenarios past its ratios
+        assert len(sw.configs) == 18 and sw.runs == 200
+        assert {c.cfg.planner.lambda2 for c in sw.configs} == {40.0, 80.0, 160.0}
+        robust = {(c.cfg.scenario.n_targets, c.cfg.scenario.altitude_m): c.cfg.to_dict()
+                  for c in load_sweep(CONFIGS / "robust.yaml").configs}
+        for c in sw.configs:               # only lambda2 differs: the same report family
+            mine = c.cfg.to_dict()
+            base = robust[(c.cfg.scenario.n_targets, c.cfg.scenario.altitude_m)]
+            base["planner"]["lambda2"] = mine["planner"]["lambda2"]
+            assert mine == base
 
 
 @pytest.mark.unit

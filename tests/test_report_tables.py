@@ -189,22 +189,45 @@ def test_figures_and_checks(rendered):
     assert "- Floor: lowest run energy" in md and "straight & level" in md
 
 
-def _synthetic(tmp_path, energy):
-    """The paper's grid (400 s configurations) with made-up rows: energy(cfg, seed)."""
-    sweep = load_sweep(ROOT / "configs" / "paper.yaml")
+def _synthetic(tmp_path, energy, files=("paper.yaml",)):
+    """The sweeps of ``files`` (400 s configurations) with made-up rows: energy(cfg, seed)."""
     db = tmp_path / "syn.sqlite"
     with Store.open(db) as st:
-        st.add_sweep(sweep, "test", "none")
-        for sc in sweep.configs:
-            for seed in range(5):
-                row = {c: 0.0 for c in RUN_COLUMNS}
-                row.update(config_hash=sc.hash, seed=seed, energy_wh=energy(sc.cfg, seed),
-                           error_m_per_target=[1.0] * sc.cfg.scenario.n_targets,
-                           observed_pct=[50.0] * sc.cfg.scenario.n_targets, error_m_mean=1.0,
-                           observed_pct_mean=50.0, all_observed=1, lost_at_end=0, plans=100,
-                           host="x", cpu_s=0.5, wall_s=0.5)
-                st.insert_run(row)
+        for sweep in (load_sweep(ROOT / "configs" / name) for name in files):
+            st.add_sweep(sweep, "test", "none")
+            for sc in sweep.configs:
+                for seed in range(5):
+                    n_t = sc.cfg.scenario.n_targets
+                    row = {c: 0.0 for c in RUN_COLUMNS}
+                    row.update(config_hash=sc.hash, seed=seed, energy_wh=energy(sc.cfg, seed),
+                               error_m_per_target=[1.0] * n_t, observed_pct=[50.0] * n_t,
+                               error_m_mean=1.0, observed_pct_mean=50.0, all_observed=1,
+                               lost_at_end=0, plans=100, host="x", cpu_s=0.5, wall_s=0.5)
+                    st.insert_run(row)
     return db
+
+
+@pytest.mark.unit
+def test_ratios_past_the_papers_grid_get_rows_not_the_gain(tmp_path):
+    # energy falls to 1:20 (1:15 with two targets), then rises past the paper's grid
+    def energy(cfg, seed):
+        r = cfg.planner.lambda2
+        return 12.0 - 0.04 * min(r, 20.0) + 0.002 * max(r - 20.0, 0.0) + 0.01 * seed
+
+    db = _synthetic(tmp_path, energy, files=("robust.yaml", "robust_beyond.yaml"))
+    assert cli_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "README.md").read_text()
+    one = md.split("### 1 target")[1].split("Mean location error")[0]
+    labels = [r.split("|")[1].strip() for r in one.splitlines() if r.startswith("| ")][1:]
+    assert labels[:10] == ["1:0", "1:1", "1:5", "1:10", "1:15", "1:20", "% gain 1:0 → 1:20",
+                           "1:40", "1:80", "1:160"]
+    gain = next(r for r in one.splitlines() if r.startswith("| % gain"))
+    assert gain.split("|")[2].strip().startswith(f"{100 * 0.8 / 12.02:.2f}%")
+    two = md.split("### 2 targets")[1].split("Mean location error")[0]
+    assert "| % gain 1:0 → 1:15 |" in two
+    trend = [r for r in md.splitlines() if r.startswith("- Trend: robust mode, 1 target, 500 m")]
+    assert trend[0].endswith("falls monotonically; past the paper's ratios: 1:40 11.26 Wh, "
+                             "1:80 11.34 Wh, 1:160 11.50 Wh")
 
 
 @pytest.mark.unit

@@ -25,6 +25,7 @@ from guidance.experiment.tables import (
     load_entries,
     metric_table,
     paper_comparison,
+    paper_last_ratio,
     runs_table,
 )
 
@@ -61,12 +62,15 @@ def _nbo(entries, **kw) -> list[Entry]:
 
 
 def check_trend(entries: list[Entry]) -> list[str]:
-    """Mean energy falls as lambda2 grows, per mode, number of targets and altitude."""
+    """Mean energy falls as lambda2 grows over the paper's ratios, per mode, number of targets
+    and altitude; ratios past the paper's grid are listed after the verdict."""
     out = []
     keys = sorted({(e.mode, e.n_targets, e.altitude_m) for e in entries if e.is_nbo})
     for mode, nt, alt in keys:
-        line = sorted(_nbo(entries, mode=mode, n_targets=nt, altitude_m=alt),
-                      key=lambda e: e.ratio_value)
+        every = sorted(_nbo(entries, mode=mode, n_targets=nt, altitude_m=alt),
+                       key=lambda e: e.ratio_value)
+        line = [e for e in every if e.ratio_value <= paper_last_ratio(nt)]
+        beyond = [e for e in every if e.ratio_value > paper_last_ratio(nt)]
         if len(line) < 2:
             continue
         es = [e.summary.energy_wh[0] for e in line]
@@ -74,9 +78,13 @@ def check_trend(entries: list[Entry]) -> list[str]:
                for a, b, ea, eb in zip(line, line[1:], es, es[1:], strict=False) if eb > ea]
         gain = 100 * (es[0] - es[-1]) / es[0]
         verdict = "falls monotonically" if not ups else f"rises at {', '.join(ups)}"
+        past = ""
+        if beyond:
+            past = "; past the paper's ratios: " + ", ".join(
+                f"{e.ratio} {e.summary.energy_wh[0]:.2f} Wh" for e in beyond)
         out.append(f"{mode} mode, {nt} target{'s' if nt > 1 else ''}, {alt:g} m: "
                    f"{es[0]:.2f} → {es[-1]:.2f} Wh ({line[0].ratio} → {line[-1].ratio}, "
-                   f"gain {gain:.1f}%), {verdict}")
+                   f"gain {gain:.1f}%), {verdict}{past}")
     return out
 
 

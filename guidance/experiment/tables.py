@@ -222,15 +222,24 @@ def cell_map(entries: list[Entry]) -> dict:
     return {(e.row_label, e.altitude_m, e.mode): e for e in entries}
 
 
-def gain_cells(entries: list[Entry]) -> tuple[str, dict]:
-    """The % gain row: 1:0 to the largest ratio, paired on common seeds, per column."""
+def paper_last_ratio(n_targets: int) -> float:
+    """The largest lambda2 / lambda1 of the paper's grid: 20 with one target, 15 with two."""
+    return 20.0 if n_targets == 1 else 15.0
+
+
+def gain_cells(entries: list[Entry]) -> tuple[str, str, dict]:
+    """The % gain row: 1:0 to the paper's last ratio (1:20 with one target, 1:15 with two;
+    the largest ratio if that one is not there), paired on common seeds, per column. Ratios
+    past the paper's grid get their rows, not the gain."""
     nbo = [e for e in entries if e.is_nbo]
     if not nbo:
-        return "", {}
+        return "", "", {}
     lo = min(e.ratio_value for e in nbo)
-    hi = max(e.ratio_value for e in nbo)
+    ends = {paper_last_ratio(e.n_targets) for e in nbo}
+    values = {e.ratio_value for e in nbo}
+    hi = max(ends) if len(ends) == 1 and ends <= values else max(values)
     if lo == hi:
-        return "", {}
+        return "", "", {}
     lo_lab = next(e.ratio for e in nbo if e.ratio_value == lo)
     hi_lab = next(e.ratio for e in nbo if e.ratio_value == hi)
     out = {}
@@ -239,7 +248,7 @@ def gain_cells(entries: list[Entry]) -> tuple[str, dict]:
         b = [e for e in nbo if e.ratio_value == hi and (e.altitude_m, e.mode) == col]
         if a and b:
             out[col] = paired_gain(a[0].rows, b[0].rows)
-    return f"% gain {lo_lab} → {hi_lab}", out
+    return f"% gain {lo_lab} → {hi_lab}", hi_lab, out
 
 
 def metric_table(entries: list[Entry], key: str) -> str:
@@ -248,18 +257,15 @@ def metric_table(entries: list[Entry], key: str) -> str:
     cells = cell_map(entries)
     header = ["Ratio / planner"] + [f"{a:g} m {m}" for a, m in cols]
     body = []
-    labels = row_labels(entries)
-    n_nbo = len({e.ratio for e in entries if e.is_nbo})
-    for i, lab in enumerate(labels):
+    glab, after, gains = gain_cells(entries) if key == "energy_wh" else ("", "", {})
+    for lab in row_labels(entries):
         body.append([lab] + [fmt(cells[(lab, a, m)].summary) if (lab, a, m) in cells else "—"
                              for a, m in cols])
-        if key == "energy_wh" and i == n_nbo - 1:
-            glab, gains = gain_cells(entries)
-            if glab:
-                body.append([glab] + [
-                    f"{gains[c][0]:.2f}% ± {gains[c][1]:.2f}" if c in gains
-                    and math.isfinite(gains[c][1]) else
-                    (f"{gains[c][0]:.2f}%" if c in gains else "—") for c in cols])
+        if glab and lab == after:          # the paper's row: right after its last ratio
+            body.append([glab] + [
+                f"{gains[c][0]:.2f}% ± {gains[c][1]:.2f}" if c in gains
+                and math.isfinite(gains[c][1]) else
+                (f"{gains[c][0]:.2f}%" if c in gains else "—") for c in cols])
     return f"{title}\n\n{_table(header, body)}"
 
 
