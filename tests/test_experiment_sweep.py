@@ -38,7 +38,8 @@ def test_robust_grid_is_the_same_grid_in_robust_mode():
 
 
 @pytest.mark.unit
-@pytest.mark.parametrize("name", ["baselines", "smoke", "one_altitude", "robust_beyond"])
+@pytest.mark.parametrize("name", ["baselines", "smoke", "one_altitude", "robust_beyond",
+                                  "horizon"])
 def test_shipped_sweeps_load(name):
     sw = load_sweep(CONFIGS / f"{name}.yaml")
     assert len({c.hash for c in sw.configs}) == len(sw.configs) > 0
