@@ -1,7 +1,7 @@
 # A smoke sweep: the paper's grid in miniature, for tests and for checking an install.
 # 40 s runs (10 plans), 2 altitudes x 2 burn ratios with one target, plus one two-target
 # configuration: 5 configurations x 3 runs, a few seconds on one core.
-#   guidance experiment configs/smoke.yaml --db /tmp/smoke.sqlite --report /tmp/smoke
+#   guidance experiment configs/smoke.yaml --db smoke.sqlite --report smoke/
 name: smoke
 runs: 3
 base:
