@@ -250,3 +250,19 @@ def test_paper_comparison_table(tmp_path, capsys):
     assert two[0].split("|")[4].strip() == "11.50"
     assert cells
     assert "falls monotonically" in md
+
+
+@pytest.mark.unit
+def test_a_family_off_the_papers_settings_is_not_set_beside_the_paper(tmp_path):
+    db = _synthetic(tmp_path, lambda cfg, seed: 11.5 + 0.01 * seed, files=("horizon.yaml",))
+    assert cli_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "README.md").read_text()
+    fams = {f.splitlines()[0].split(": ", 1)[1]: f for f in md.split("\n## Family ")[1:]}
+    assert set(fams) == {"default settings", "planner.horizon_steps = 15",
+                         "planner.horizon_steps = 10"}
+    assert "| 1 | 500 m | 1:20 | 11.20 |" in fams["default settings"]   # the paper's settings
+    for h in (15, 10):
+        fam = fams[f"planner.horizon_steps = {h}"]
+        assert ("Not comparable: these runs differ from the paper's settings in "
+                f"`planner.horizon_steps = {h}`.") in fam
+        assert "| 1 | 500 m | 1:20 | 11.20 |" not in fam

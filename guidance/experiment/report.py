@@ -195,12 +195,15 @@ def _family_markdown(fam: Family, outdir: Path, prefix: str, figures: bool) -> t
             parts += [metric_table(group, key), ""]
         parts += [runs_table(group), ""]
     parts += ["### Our numbers next to the paper's Tables II and III", ""]
-    if fam.duration_s == PAPER_DURATION_S:
-        parts += ["Paper: 500 runs of 400 s per cell. Δ = ours − paper; gains are paired on "
-                  "common seeds (± 95% CI).", "", paper_comparison(fam.entries), ""]
-    else:
+    if fam.duration_s != PAPER_DURATION_S:
         parts += [f"Not comparable: these runs last {fam.duration_s:g} s, the paper's "
                   f"{PAPER_DURATION_S:g} s.", ""]
+    elif fam.differences:
+        parts += ["Not comparable: these runs differ from the paper's settings in "
+                  + ", ".join(f"`{d}`" for d in fam.differences) + ".", ""]
+    else:
+        parts += ["Paper: 500 runs of 400 s per cell. Δ = ours − paper; gains are paired on "
+                  "common seeds (± 95% CI).", "", paper_comparison(fam.entries), ""]
     parts += ["### Checks", ""]
     for line in check_trend(fam.entries):
         parts.append(f"- Trend: {line}")
