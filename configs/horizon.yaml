@@ -1,10 +1,11 @@
 # Does a longer look-ahead buy energy? One target at 500 m, robust mode, the paper's 6-step
-# (12 s) horizon against 10 steps (20 s), at burn ratios from the paper's last (1:20) to well
-# past it, 100 runs each (8 configurations; the 6-step rows at 1:80 and 1:160 are the same
-# configurations as configs/robust_beyond.yaml's and are shared with it in one database).
+# (12 s) horizon against 10 and 15 steps (20 s, 30 s), at burn ratios from the paper's last
+# (1:20) to well past it, 100 runs each (15 configurations; the 6-step rows at 1:20, 1:80 and
+# 1:160 are the same configurations as configs/robust.yaml's and configs/robust_beyond.yaml's
+# and are shared with them in one database).
 #   guidance experiment configs/horizon.yaml --db results.sqlite --report docs/results
 name: horizon
-description: The paper's 12 s horizon against 20 s, one target at 500 m, robust mode.
+description: The paper's 12 s horizon against 20 s and 30 s, one target at 500 m, robust mode.
 runs: 100
 base:
   mode: robust
@@ -16,5 +17,5 @@ base:
     kind: nbo
     lambda1: 1.0
 axes:
-  planner.horizon_steps: [6, 10]
-  planner.lambda2: [20, 80, 160, 320]
+  planner.horizon_steps: [6, 10, 15]
+  planner.lambda2: [20, 80, 160, 320, 640]
