@@ -277,3 +277,47 @@ def test_detection_of_one_track_leaves_far_track_predicted(make_cfg):
     xm1, pm1 = kalman.predict(MEAN0[1], COV0[1], dt, 0.1)
     np.testing.assert_allclose(tr.means[1], xm1, rtol=1e-12)
     np.testing.assert_allclose(tr.covs[1], pm1, rtol=1e-12)
+
+
+# --------------------------------------------------------------------------- lost-track restart
+
+def _astray(make_cfg, mode, **cfg):
+    """Two tracks, the first walked 400 m off its target; one detection of that target near
+    the UAV (outside the first track's gate) and one of the second target in its gate."""
+    means = np.array([[400.0, 0.0, 30.0, 0.0], [20.0, 30.0, 0.0, 0.0]])
+    covs = np.repeat(np.diag([400.0, 400.0, 20.0, 20.0])[None], 2, axis=0)
+    tr = Tracker(make_cfg(mode=mode, **cfg), means, covs, 0.0)
+    dt = 2.0
+    z = np.array([[-30.0, -40.0], [21.0, 31.0]])
+    r = np.array([_r(d) for d in z])
+    return tr, _frame(dt, z, r), means, covs, z, r
+
+
+@pytest.mark.parametrize("mode", ["paper", "robust"])
+def test_ungated_detection_restarts_the_lost_track_in_robust_mode_only(make_cfg, mode):
+    tr, frame, means, covs, z, r = _astray(make_cfg, mode)
+    assert tr.step(2.0, frame)
+    assert tr.stats.ungated_detections == 1
+    # the second track takes its own detection in both modes: a Kalman update
+    xm, pm = kalman.predict(means[1], covs[1], 2.0, 0.1)
+    xp, pp, _, _ = kalman.update(xm, pm, z[1], r[1])
+    np.testing.assert_allclose(tr.means[1], xp, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(tr.covs[1], pp, rtol=1e-9, atol=1e-9)
+    if mode == "robust":        # restarted at the detection: P = diag(R, 50 I), velocity 0
+        assert tr.stats.restarts == 1 and tr.stats.detections_per_track == [1, 1]
+        np.testing.assert_array_equal(tr.means[0], [z[0, 0], z[0, 1], 0.0, 0.0])
+        want = np.zeros((4, 4))
+        want[:2, :2] = r[0]
+        want[2, 2] = want[3, 3] = 50.0
+        np.testing.assert_array_equal(tr.covs[0], want)
+    else:                       # the paper's tracker drops it: the track is only predicted
+        assert tr.stats.restarts == 0 and tr.stats.detections_per_track == [0, 1]
+        xm0, _ = kalman.predict(means[0], covs[0], 2.0, 0.1)
+        np.testing.assert_allclose(tr.means[0], xm0, rtol=1e-12)
+
+
+def test_with_clutter_an_ungated_detection_is_clutter(make_cfg):
+    tr, frame, means, _, _, _ = _astray(make_cfg, "robust", camera={"clutter_per_frame": 0.5})
+    assert tr.step(2.0, frame)
+    assert tr.stats.restarts == 0 and tr.stats.ungated_detections == 1
+    assert np.hypot(*(tr.means[0, :2] - frame.positions_ne_m[0])) > 300.0

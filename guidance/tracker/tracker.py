@@ -8,6 +8,12 @@ saw nothing moves the track out of the footprint). A track's detection probabili
 is ``P_D`` times the fraction of its position marginal inside the frame's footprint, so a
 track far out of view claims no detection and loses nothing by being missed.
 
+In ``robust`` mode with clutter off, a detection outside every track's gate can only be a
+target whose track has gone astray (repeated misses can walk a track's velocity away from the
+target while the UAV follows it): the most uncertain track that claimed nothing in the frame
+restarts at the detection, position covariance the detection's, velocity unknown (0, with the
+scenario's initial velocity variance).
+
 Bad frames (NaN or infinite values, a covariance that is not positive definite, time going
 backwards) are rejected whole, counted, and leave the state unchanged.
 """
@@ -81,6 +87,7 @@ class TrackerStats:
     rejected_detections: int = 0
     ungated_detections: int = 0
     surprises: int = 0
+    restarts: int = 0
     last_rejection: str = ""
     detections_per_track: list = field(default_factory=list)
 
@@ -100,6 +107,9 @@ class Tracker:
         self.p_detect = cfg.camera.p_detect
         self.clutter_per_frame = cfg.camera.clutter_per_frame
         self.negative_info = cfg.mode == "robust"
+        # restart a lost track from an ungated detection: robust mode, clutter off
+        self.restart_ungated = cfg.mode == "robust" and cfg.camera.clutter_per_frame == 0.0
+        self.restart_vel_var = cfg.scenario.init_vel_var_m2_s2
         self.unit_pts = standard_normal_points(cfg.tracker.neg_info_points)
         self.stats = TrackerStats(detections_per_track=[0] * len(self.means))
 
@@ -186,6 +196,20 @@ class Tracker:
             if beta[t, :n_d].sum() > 0.5:
                 self.stats.detections_per_track[t] += 1
             new_means[t], new_covs[t] = _moment_match(comps, np.array(weights))
+        if self.restart_ungated and n_t:
+            claimed = beta[:, :n_d].sum(axis=1) > 0.5
+            for j in np.flatnonzero(~gated.any(axis=0)):
+                free = [t for t in range(n_t) if not claimed[t]]
+                if not free:
+                    break
+                t = max(free, key=lambda i: covs[i, 0, 0] + covs[i, 1, 1])
+                new_means[t] = [z[j, 0], z[j, 1], 0.0, 0.0]       # x = [z, 0]
+                new_covs[t] = 0.0
+                new_covs[t, :2, :2] = r[j]                        # P = diag(R, sigma_v^2 I)
+                new_covs[t, 2, 2] = new_covs[t, 3, 3] = self.restart_vel_var
+                claimed[t] = True
+                self.stats.restarts += 1
+                self.stats.detections_per_track[t] += 1
         return new_means, new_covs
 
 
