@@ -10,7 +10,9 @@ the errors read the same everywhere (``guidance mission: argument --seed: must b
 from __future__ import annotations
 
 import argparse
+import logging
 import math
+import sys
 
 
 class UsageError(Exception):
@@ -22,6 +24,21 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(f"{self.prog}: {message} (see --help)")
+
+
+def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None):
+    """``parser.parse_args(argv)``, or None after printing a ``UsageError``'s one line."""
+    try:
+        return parser.parse_args(argv)
+    except UsageError as e:
+        print(str(e), file=sys.stderr)
+        return None
+
+
+def log_to_stderr(quiet: bool) -> None:
+    """The entry points' logging: ``name: message`` on stderr, warnings only when quiet."""
+    logging.basicConfig(level=logging.WARNING if quiet else logging.INFO,
+                        format="%(name)s: %(message)s", stream=sys.stderr)
 
 
 def _number(text: str, kind, allowed: str, ok) -> float | int:

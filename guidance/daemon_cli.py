@@ -53,13 +53,10 @@ def main(argv: list[str] | None = None) -> int:
     import bridge
 
     bridge.enable_mavlink2()
-    try:
-        args = build_parser().parse_args(argv)
-    except argtypes.UsageError as e:
-        print(str(e), file=sys.stderr)
+    args = argtypes.parse_args(build_parser(), argv)
+    if args is None:
         return EXIT_BAD_INPUT
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="%(name)s: %(message)s", stream=sys.stderr)
+    argtypes.log_to_stderr(args.quiet)
 
     from bridge import codec
     from bridge.link import Link, LinkError

@@ -321,10 +321,8 @@ def main(argv: list[str] | None = None) -> int:
     import bridge
 
     bridge.enable_mavlink2()
-    try:
-        a = build_parser().parse_args(argv)
-    except argtypes.UsageError as e:
-        print(str(e), file=sys.stderr)
+    a = argtypes.parse_args(build_parser(), argv)
+    if a is None:
         return EXIT_BAD_INPUT
     try:
         return run(a.scenario, a.seed, a.speedup, a.duration, a.report, a.json, tuple(a.out))

@@ -70,12 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     bridge.enable_mavlink2()
-    try:
-        args = build_parser().parse_args(argv)
-    except argtypes.UsageError as e:
-        return _fail(str(e))
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
-                        format="%(name)s: %(message)s", stream=sys.stderr)
+    args = argtypes.parse_args(build_parser(), argv)
+    if args is None:
+        return EXIT_BAD_INPUT
+    argtypes.log_to_stderr(args.quiet)
 
     from bridge.link import LinkError
     from bridge.signing import SigningKeyError, load_key
