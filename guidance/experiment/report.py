@@ -8,10 +8,10 @@ the database's raw rows. Re-rendering never runs anything: ``guidance report DB 
 from __future__ import annotations
 
 import json
-import math
 import time
 from pathlib import Path
 
+from guidance.argtypes import json_safe
 from guidance.experiment.stats import prop_ci
 from guidance.experiment.store import Store
 from guidance.experiment.sweep import ExperimentError
@@ -249,16 +249,6 @@ def summary_document(families: list[Family]) -> dict:
                          for f in families], "configs": out}
 
 
-def _json_safe(obj):
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    return obj
-
-
 def render_report(store: Store, outdir: str | Path, figures: bool = True) -> Path:
     """Render the report of everything in ``store`` into ``outdir``; returns README.md's path."""
     out = Path(outdir)
@@ -288,6 +278,6 @@ def render_report(store: Store, outdir: str | Path, figures: bool = True) -> Pat
         doc += ["## Notes", ""] + [f"- {n}" for n in sorted(set(notes))] + [""]
     index = out / "README.md"
     index.write_text("\n".join(doc))
-    (out / "summary.json").write_text(json.dumps(_json_safe(summary_document(families)),
+    (out / "summary.json").write_text(json.dumps(json_safe(summary_document(families)),
                                                  indent=1, allow_nan=False))
     return index
