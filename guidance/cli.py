@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from guidance import argtypes
+from guidance import argtypes, sitl
 from guidance.argtypes import OneLineParser, UsageError, json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
@@ -127,17 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--processes", type=argtypes.positive_int, metavar="N",
                     help="workers of the corpus rebuild (default: all cores)")
 
-    s = sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one mission and its "
-                                    "report")
-    s.add_argument("--scenario", metavar="FILE")
-    s.add_argument("--seed", type=argtypes.seed, metavar="N")
-    s.add_argument("--speedup", type=float, metavar="X")
-    s.add_argument("--duration", type=float, metavar="S")
-    s.add_argument("--report", metavar="DIR")
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--out", action="append", default=[], metavar="URL",
-                   help="also send the sim's telemetry here, e.g. to a ground station "
-                        "(repeatable)")
+    sitl.add_arguments(sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one "
+                                                    "mission and its report"))
 
     e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
@@ -282,7 +273,6 @@ def main(argv: list[str] | None = None) -> int:
                 experiment_cli.cmd_report
             return cmd(args)
         # the only command left: sitl
-        from guidance import sitl
         return sitl.run_args(args)
     except UsageError as exc:
         print(str(exc), file=sys.stderr)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import signal
 import subprocess
@@ -227,11 +226,8 @@ def plot(report: Path) -> Path:
 
 
 # ---- the command ----------------------------------------------------------------------------
-def build_parser() -> argparse.ArgumentParser:
-    p = argtypes.OneLineParser(
-        prog="guidance sitl",
-        description="Fly one mission with the bundled sim "
-                    "vehicle and the guidance daemon over loopback MAVLink, and write a report.")
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """``guidance sitl``'s options, for its own parser and ``guidance``'s subcommand."""
     p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: one target "
                    "at 500 m, ratio 1:5, 400 s)")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
@@ -248,6 +244,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also send the sim's telemetry here, to watch in a ground station "
                         "(e.g. udpout:127.0.0.1:14551); repeatable")
     return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    return add_arguments(argtypes.OneLineParser(
+        prog="guidance sitl",
+        description="Fly one mission with the bundled sim "
+                    "vehicle and the guidance daemon over loopback MAVLink, and write a report."))
 
 
 def resolve(scenario: str | None, duration_s: float | None) -> Config:
@@ -306,15 +309,9 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
 
 
 def run_args(args) -> int:
-    """``guidance sitl`` from ``guidance.cli``'s parsed subcommand (unset options: defaults)."""
-    for name in ("speedup", "duration"):
-        v = getattr(args, name)
-        if v is not None and not (math.isfinite(v) and v > 0):
-            print(f"guidance sitl: argument --{name}: must be a number > 0, got {v:g}",
-                  file=sys.stderr)
-            return EXIT_BAD_INPUT
-    return run(args.scenario, args.seed or 0, args.speedup or DEFAULT_SPEEDUP, args.duration,
-               args.report or DEFAULT_REPORT_DIR, args.json, tuple(getattr(args, "out", ())))
+    """``guidance sitl`` from parsed options (``add_arguments``)."""
+    return run(args.scenario, args.seed, args.speedup, args.duration, args.report, args.json,
+               tuple(args.out))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -325,7 +322,7 @@ def main(argv: list[str] | None = None) -> int:
     if a is None:
         return EXIT_BAD_INPUT
     try:
-        return run(a.scenario, a.seed, a.speedup, a.duration, a.report, a.json, tuple(a.out))
+        return run_args(a)
     except KeyboardInterrupt:
         print("guidance sitl: interrupted", file=sys.stderr)
         return 130
