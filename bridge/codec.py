@@ -70,6 +70,8 @@ MAV_RESULT_DENIED = mavlink.MAV_RESULT_DENIED
 MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE                  # 176
 MAV_CMD_DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED          # 178
 MAV_CMD_GUIDED_CHANGE_SPEED = mavlink.MAV_CMD_GUIDED_CHANGE_SPEED  # 43000
+MAV_CMD_GUIDED_CHANGE_ALTITUDE = mavlink.MAV_CMD_GUIDED_CHANGE_ALTITUDE  # 43001
+MAV_FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # 3: metres above home
 MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL  # 511
 MAV_CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE          # 512
 MAV_PROTOCOL_CAPABILITY_MAVLINK2 = mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -92,10 +94,12 @@ TYPEMASK_THROTTLE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
 TYPEMASK_ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 # ArduPlane (GUIDED) reads the mask its own way: it inverts it, and with bit 128 set treats the
 # rate bits as "which Euler angle of the quaternion NOT to take" (its GCS_Mavlink.cpp,
-# handle_set_attitude_target). 134 = 128|4|2: roll from the quaternion, pitch left to TECS,
-# yaw off (the rudder would chase the yaw it is given), throttle = thrust * 100 (used when
-# TRIM_THROTTLE > 1). 132 = roll and pitch; 198 = roll only, throttle off.
-TYPE_MASK_ARDUPLANE = 134
+# handle_set_attitude_target). 198 = 128|64|4|2: roll from the quaternion and nothing else:
+# pitch and throttle are TECS's, which holds the airspeed and height it is given with
+# MAV_CMD_GUIDED_CHANGE_SPEED / _ALTITUDE; yaw off (the rudder would chase the yaw it is
+# given). 134 would also take thrust * 100 as an open-loop throttle (when TRIM_THROTTLE > 1):
+# never sent, a low one stalls the plane.
+TYPE_MASK_ARDUPLANE = 198
 # PX4 (OFFBOARD, fixed wing) reads the standard meaning: 7 = ignore the body rates, take the
 # quaternion and the thrust. Its fixed-wing attitude controller takes roll and pitch and
 # coordinates yaw itself, so yaw = 0 in the quaternion is not obeyed as a heading (check
@@ -232,6 +236,27 @@ class CommandLong:
     command: int
     confirmation: int
     params: tuple[float, float, float, float, float, float, float]  # NaN is legal here
+
+
+@dataclass(frozen=True)
+class CommandInt:
+    target_system: int
+    target_component: int
+    command: int
+    frame: int
+    params: tuple[float, float, float, float]   # NaN is legal here
+    x: int
+    y: int
+    z: float
+
+
+@dataclass(frozen=True)
+class GpsOrigin:
+    """GPS_GLOBAL_ORIGIN: the geodetic point of the vehicle's local NED origin (EKF origin)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
 
 
 @dataclass(frozen=True)
@@ -386,6 +411,22 @@ def decode_command_long(msg) -> CommandLong:
                         msg.param6, msg.param7))
 
 
+def decode_command_int(msg) -> CommandInt:
+    """Like COMMAND_LONG, no range checks on the params; z must be finite."""
+    return CommandInt(msg.target_system, msg.target_component, msg.command, msg.frame,
+                      (msg.param1, msg.param2, msg.param3, msg.param4), msg.x, msg.y,
+                      finite("COMMAND_INT", "z", msg.z))
+
+
+def decode_gps_global_origin(msg) -> GpsOrigin:
+    mt = "GPS_GLOBAL_ORIGIN"
+    lat, lon = msg.latitude * 1e-7, msg.longitude * 1e-7          # degE7 -> deg
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise FieldError(mt, "latitude/longitude", (msg.latitude, msg.longitude), "off the globe")
+    return GpsOrigin(lat, lon, ranged(mt, "altitude", msg.altitude * 1e-3, MIN_ALT_AMSL_M,
+                                      MAX_ALT_AMSL_M))                     # mm -> m
+
+
 def decode_command_ack(msg) -> CommandAck:
     return CommandAck(msg.command, msg.result, msg.progress, msg.result_param2,
                       msg.target_system, msg.target_component)
@@ -513,15 +554,19 @@ def encode_home_position(lat_deg: float, lon_deg: float, alt_amsl_m: float,
 
 
 def encode_attitude_target(time_boot_s: float, bank_rad: float, thrust_norm: float, *,
-                           target_system: int, target_component: int, type_mask: int):
-    """SET_ATTITUDE_TARGET for a bank and a thrust: q from (roll = bank, pitch = 0, yaw = 0).
+                           target_system: int, target_component: int, type_mask: int,
+                           pitch_rad: float = 0.0):
+    """SET_ATTITUDE_TARGET: q from (roll = bank, pitch, yaw = 0), and a thrust.
 
-    ``type_mask``: ``TYPE_MASK_ARDUPLANE`` (134) or ``TYPE_MASK_PX4`` (7); see their notes.
-    Yaw is 0 in the quaternion, never the heading: ArduPlane would drive the rudder with it.
+    ``type_mask`` says which of them the receiver takes (``bridge.profiles``): ArduPlane's
+    198 takes the roll alone (pitch and throttle left to TECS, ``thrust_norm`` unread), PX4's
+    7 the whole quaternion and the thrust. Yaw is 0 in the quaternion, never the heading:
+    ArduPlane would drive the rudder with it.
     """
     mt = "SET_ATTITUDE_TARGET"
     bank = ranged(mt, "bank_rad", bank_rad, -math.pi / 2, math.pi / 2)
-    q = euler_to_quat(bank, 0.0, 0.0)                          # = (cos(bank/2), sin(bank/2), 0, 0)
+    pitch = ranged(mt, "pitch_rad", pitch_rad, -math.pi / 2, math.pi / 2)
+    q = euler_to_quat(bank, pitch, 0.0)
     return mavlink.MAVLink_set_attitude_target_message(
         boot_ms(mt, time_boot_s), target_system, target_component, type_mask, list(q),
         0.0, 0.0, 0.0, ranged(mt, "thrust_norm", thrust_norm, 0.0, 1.0))
@@ -534,6 +579,26 @@ def encode_command_long(target_system: int, target_component: int, command: int,
         raise ValueError(f"COMMAND_LONG takes at most 7 params, got {len(params)}")
     return mavlink.MAVLink_command_long_message(target_system, target_component, command,
                                                 confirmation, *p)
+
+
+def encode_command_int(target_system: int, target_component: int, command: int, frame: int,
+                       params: Sequence[float] = (), x: int = 0, y: int = 0, z: float = 0.0):
+    """COMMAND_INT: params 1-4, x/y as integers (degE7 for a position), z a float (m)."""
+    p = [float(v) for v in params] + [0.0] * (4 - len(params))
+    if len(p) != 4:
+        raise ValueError(f"COMMAND_INT takes at most 4 params, got {len(params)}")
+    return mavlink.MAVLink_command_int_message(target_system, target_component, frame, command,
+                                               0, 0, *p, int(x), int(y),
+                                               finite("COMMAND_INT", "z", z))
+
+
+def encode_change_altitude(target_system: int, target_component: int, height_m: float,
+                           climb_rate_m_s: float = 0.0):
+    """MAV_CMD_GUIDED_CHANGE_ALTITUDE (43001) as COMMAND_INT: ``z`` metres above home
+    (MAV_FRAME_GLOBAL_RELATIVE_ALT), param3 the climb rate (0: the autopilot's own)."""
+    h = ranged("COMMAND_INT", "height_m", height_m, 1.0, MAX_ALT_AMSL_M)
+    return encode_command_int(target_system, target_component, MAV_CMD_GUIDED_CHANGE_ALTITUDE,
+                              MAV_FRAME_GLOBAL_RELATIVE_ALT, (0.0, 0.0, climb_rate_m_s), z=h)
 
 
 def encode_command_ack(command: int, result: int, *, target_system: int, target_component: int,
@@ -600,7 +665,9 @@ DECODERS: dict[str, Callable] = {
     "HOME_POSITION": decode_home_position,
     "SET_ATTITUDE_TARGET": decode_set_attitude_target,
     "COMMAND_LONG": decode_command_long,
+    "COMMAND_INT": decode_command_int,
     "COMMAND_ACK": decode_command_ack,
+    "GPS_GLOBAL_ORIGIN": decode_gps_global_origin,
     "DETECTION_FRAME": decode_detection_frame,
     "DETECTION": decode_detection,
 }

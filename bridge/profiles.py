@@ -13,7 +13,6 @@ from bridge.codec import (
     ARDUPLANE_MODE_GUIDED,
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_AUTOPILOT_PX4,
-    MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_GUIDED_CHANGE_SPEED,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -23,6 +22,7 @@ from bridge.codec import (
     TYPEMASK_ATTITUDE_IGNORE,
     TYPEMASK_THROTTLE_IGNORE,
     Heartbeat,
+    encode_change_altitude,
     encode_command_long,
 )
 from bridge.fields import MAX_SPEED_M_S, ranged
@@ -57,11 +57,25 @@ def px4_axes(type_mask: int) -> AxesUsed:
 
 @dataclass(frozen=True)
 class AutopilotProfile:
-    """What the daemon says to one autopilot family (values from AUTOPILOTS.md; check them
-    against the firmware a user names).
+    """One autopilot family as data, read by the daemon's one mode state machine
+    (``guidance.handover``) and its command stream (facts from AUTOPILOTS.md and the two
+    SITL autopilots' READMEs; check them against the firmware a user names).
 
-    ``mode_base``/``mode_custom``: MAV_CMD_DO_SET_MODE param1/param2 for the mode that obeys
-    SET_ATTITUDE_TARGET; ``heartbeat_custom_mode``: the heartbeat's custom_mode in that mode.
+    - ``mode_base``/``mode_custom``/``mode_sub``: MAV_CMD_DO_SET_MODE param1/2/3 for the mode
+      that obeys SET_ATTITUDE_TARGET; the heartbeat shows that mode when ``custom_mode &
+      heartbeat_mode_mask == heartbeat_mode``;
+    - ``type_mask``: what of SET_ATTITUDE_TARGET the autopilot takes;
+    - ``speed_height``: who holds airspeed and height. ``"autopilot"``: the autopilot's own
+      loops (ArduPlane's TECS), given the planned airspeed as ``speed_command`` and the
+      mission height as MAV_CMD_GUIDED_CHANGE_ALTITUDE when ``altitude_command``; the daemon
+      sends no pitch and no throttle. ``"daemon"``: the autopilot takes pitch and thrust as
+      they are (PX4's fixed-wing OFFBOARD attitude mode), so the daemon closes both loops
+      itself (``guidance.speed_height``);
+    - ``prestream_s``: vehicle seconds of setpoints before asking for the mode (PX4 refuses
+      OFFBOARD without them);
+    - ``stream_outside_mode``: keep the setpoint stream when the pilot has taken the vehicle
+      out of the mode (PX4 can only be switched back to OFFBOARD while setpoints flow; it
+      does not fly them outside OFFBOARD). ArduPlane gets nothing outside GUIDED.
     """
 
     name: str
@@ -69,15 +83,22 @@ class AutopilotProfile:
     type_mask: int
     mode_base: int
     mode_custom: int
-    heartbeat_custom_mode: int
-    speed_command: int
+    mode_sub: int
+    heartbeat_mode: int
+    heartbeat_mode_mask: int
+    speed_height: str
+    speed_command: int | None
+    altitude_command: bool
+    prestream_s: float
+    stream_outside_mode: bool
 
     def in_control_mode(self, hb: Heartbeat) -> bool:
-        return hb.autopilot == self.autopilot and hb.custom_mode == self.heartbeat_custom_mode
+        return (hb.autopilot == self.autopilot
+                and hb.custom_mode & self.heartbeat_mode_mask == self.heartbeat_mode)
 
     def set_mode(self, target_system: int, target_component: int):
         return encode_command_long(target_system, target_component, MAV_CMD_DO_SET_MODE,
-                                   (self.mode_base, self.mode_custom))
+                                   (self.mode_base, self.mode_custom, self.mode_sub))
 
     def change_speed(self, target_system: int, target_component: int, airspeed_m_s: float,
                      slew_m_s2: float = 0.0):
@@ -89,11 +110,21 @@ class AutopilotProfile:
         return encode_command_long(target_system, target_component, self.speed_command,
                                    (0.0, v, third))
 
+    def change_altitude(self, target_system: int, target_component: int, height_m: float):
+        """MAV_CMD_GUIDED_CHANGE_ALTITUDE: ``height_m`` above home, the autopilot's climb rate."""
+        return encode_change_altitude(target_system, target_component, height_m)
 
-ARDUPILOT = AutopilotProfile("ardupilot", MAV_AUTOPILOT_ARDUPILOTMEGA, TYPE_MASK_ARDUPLANE,
-                             MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_GUIDED,
-                             ARDUPLANE_MODE_GUIDED, MAV_CMD_GUIDED_CHANGE_SPEED)
-PX4 = AutopilotProfile("px4", MAV_AUTOPILOT_PX4, TYPE_MASK_PX4,
-                       MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_OFFBOARD,
-                       PX4_MAIN_MODE_OFFBOARD << 16, MAV_CMD_DO_CHANGE_SPEED)
+
+ARDUPILOT = AutopilotProfile(
+    "ardupilot", MAV_AUTOPILOT_ARDUPILOTMEGA, TYPE_MASK_ARDUPLANE,
+    mode_base=MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_custom=ARDUPLANE_MODE_GUIDED, mode_sub=0,
+    heartbeat_mode=ARDUPLANE_MODE_GUIDED, heartbeat_mode_mask=0xFFFFFFFF,
+    speed_height="autopilot", speed_command=MAV_CMD_GUIDED_CHANGE_SPEED, altitude_command=True,
+    prestream_s=0.0, stream_outside_mode=False)
+PX4 = AutopilotProfile(
+    "px4", MAV_AUTOPILOT_PX4, TYPE_MASK_PX4,
+    mode_base=MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_custom=PX4_MAIN_MODE_OFFBOARD, mode_sub=0,
+    heartbeat_mode=PX4_MAIN_MODE_OFFBOARD << 16, heartbeat_mode_mask=0xFF << 16,  # main mode
+    speed_height="daemon", speed_command=None, altitude_command=False,
+    prestream_s=1.0, stream_outside_mode=True)
 PROFILES = {p.name: p for p in (ARDUPILOT, PX4)}

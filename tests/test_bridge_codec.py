@@ -128,15 +128,38 @@ def test_attitude_target_quaternion_from_bank_only(bank):
     t = codec.decode_set_attitude_target(m)
     assert t.roll_rad == pytest.approx(bank, abs=1e-6)
     assert t.pitch_rad == 0.0 and t.yaw_rad == 0.0
-    assert t.thrust_norm == f32(0.62) and t.type_mask == 134 and t.time_boot_s == 5.0
+    assert t.thrust_norm == f32(0.62) and t.type_mask == 198 and t.time_boot_s == 5.0
+
+
+def test_attitude_target_with_pitch_for_px4():
+    """q = (roll, pitch, yaw 0) in the aerospace z-y-x order: decoding gives both back."""
+    m = wire(codec.encode_attitude_target(5.0, 0.4, 0.55, target_system=1, target_component=1,
+                                          type_mask=codec.TYPE_MASK_PX4, pitch_rad=0.1))
+    t = codec.decode_set_attitude_target(m)
+    assert (t.roll_rad, t.pitch_rad, t.yaw_rad) == (pytest.approx(0.4, abs=1e-6),
+                                                    pytest.approx(0.1, abs=1e-6),
+                                                    pytest.approx(0.0, abs=1e-6))
+    with pytest.raises(fields.FieldError, match="pitch_rad"):
+        codec.encode_attitude_target(5.0, 0.0, 0.5, target_system=1, target_component=1,
+                                     type_mask=7, pitch_rad=float("nan"))
+
+
+def test_change_altitude_is_a_command_int_above_home():
+    m = wire(codec.encode_change_altitude(1, 1, 500.0))
+    assert m.get_type() == "COMMAND_INT" and m.command == 43001 and m.frame == 3
+    c = codec.decode_command_int(m)
+    assert c.z == 500.0 and c.params[2] == 0.0 and (c.x, c.y) == (0, 0)
+    with pytest.raises(fields.FieldError):
+        codec.encode_change_altitude(1, 1, 0.0)           # ArduPlane refuses 0 and -1 too
 
 
 def test_type_masks_as_each_autopilot_reads_them():
     A = profiles.AxesUsed
-    # ArduPlane: 134 roll + throttle (pitch to TECS, yaw off); 132 roll + pitch; 198 roll only
-    assert profiles.arduplane_axes(codec.TYPE_MASK_ARDUPLANE) == A(True, False, False, True)
+    # ArduPlane: 198 roll only (pitch and throttle to TECS, yaw off); 134 roll + throttle;
+    # 132 roll + pitch + throttle
+    assert profiles.arduplane_axes(codec.TYPE_MASK_ARDUPLANE) == A(True, False, False, False)
+    assert profiles.arduplane_axes(134) == A(True, False, False, True)
     assert profiles.arduplane_axes(132) == A(True, True, False, True)
-    assert profiles.arduplane_axes(198) == A(True, False, False, False)
     assert profiles.arduplane_axes(0) == A(True, True, True, True)     # yaw would hit the rudder
     # PX4: 7 = body rates ignored, quaternion and thrust taken; 134 would drop the attitude
     assert profiles.px4_axes(codec.TYPE_MASK_PX4) == A(True, True, True, True)
@@ -147,7 +170,7 @@ def test_profiles_mode_and_speed_commands():
     m = codec.decode(wire(profiles.ARDUPILOT.set_mode(1, 1)))
     assert m.command == codec.MAV_CMD_DO_SET_MODE and m.params[:2] == (1.0, 15.0)
     m = codec.decode(wire(profiles.PX4.set_mode(1, 1)))
-    assert m.params[:2] == (1.0, 6.0) and profiles.PX4.heartbeat_custom_mode == 6 << 16
+    assert m.params[:3] == (1.0, 6.0, 0.0) and profiles.PX4.heartbeat_mode == 6 << 16
     s = codec.decode(wire(profiles.ARDUPILOT.change_speed(1, 1, 18.0, 2.0)))
     assert (s.command, s.params[:3]) == (43000, (0.0, 18.0, 2.0))
     i = codec.decode(wire(codec.encode_set_message_interval(1, 1, 30, 20.0)))
@@ -331,3 +354,12 @@ def test_flat_earth_error_against_great_circle(dist_m, tol_m):
         a = (math.sin((p2 - p1) / 2) ** 2
              + math.cos(p1) * math.cos(p2) * math.sin(math.radians(lon - o.lon_deg) / 2) ** 2)
         assert abs(2 * r * math.asin(math.sqrt(a)) - dist_m) < tol_m    # haversine
+
+
+def test_gps_global_origin_degE7_and_mm():
+    m = wire(fovtrack.MAVLink_gps_global_origin_message(-353632610, 1491652300, 584_000, 0))
+    o = codec.decode(m)
+    assert (o.lat_deg, o.lon_deg, o.alt_amsl_m) == (pytest.approx(-35.363261),
+                                                    pytest.approx(149.16523), 584.0)
+    with pytest.raises(FieldError):
+        codec.decode(wire(fovtrack.MAVLink_gps_global_origin_message(900_000_001, 0, 0, 0)))
