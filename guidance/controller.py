@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance.config import Config
+from guidance.config import Config, with_overrides
 from guidance.cue import CueError, Prior
 from guidance.planner import Belief, PlanResult, make_planner, shift_plan
 from guidance.tracker import Frame, Tracker
@@ -47,6 +47,7 @@ class PlanStamp:
     controls: np.ndarray          # (H, 2) = (accel_m_s2, bank_rad)
     frames_per_step: int
     result: PlanResult
+    speed_m_s: float = 0.0        # the UAV's speed at t_s, where the plan's speeds start
 
 
 class GuidanceController:
@@ -152,23 +153,31 @@ class GuidanceController:
         """Track means (n, 4) and covariances (n, 4, 4) predicted to ``t_s``."""
         return self.tracker.predicted(t_s)
 
-    def planner_for(self, frames_per_step: int):
-        p = self._planners.get(frames_per_step)
+    def planner_for(self, frames_per_step: int, height_m: float | None = None):
+        """The planner for ``frames_per_step`` frames a step and a camera ``height_m`` above
+        the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``)."""
+        h = self.cfg.scenario.altitude_m if height_m is None else float(round(height_m))
+        key = (frames_per_step, h)
+        p = self._planners.get(key)
         if p is None:
-            p = self._planners[frames_per_step] = make_planner(self.cfg, frames_per_step)
+            cfg = self.cfg if h == self.cfg.scenario.altitude_m else \
+                with_overrides(self.cfg, {"scenario.altitude_m": h})
+            p = self._planners[key] = make_planner(cfg, frames_per_step)
         return p
 
-    def make_plan(self, t_s: float, uav: np.ndarray) -> PlanStamp:
+    def make_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None) -> PlanStamp:
         """Plan at instant ``t_s`` from the UAV state (4,) = (north_m, east_m, speed_m_s,
-        heading_rad) at that instant; warm-started from the previous plan advanced to now."""
+        heading_rad) at that instant, with the camera at the measured ``height_m`` (None: the
+        configured altitude); warm-started from the previous plan advanced to now."""
         means, covs = self.tracker.predicted(t_s)
         warm = None
         if self.plan is not None:
             steps = int(round((t_s - self.plan.t_s) / self.step_s))
             warm = shift_plan(self.plan.controls, steps)
         fps = self.frames_per_step(t_s)
-        result = self.planner_for(fps).plan(Belief(np.asarray(uav, float), means, covs), warm)
-        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result)
+        result = self.planner_for(fps, height_m).plan(Belief(np.asarray(uav, float), means, covs),
+                                                      warm)
+        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]))
         self.next_plan_s = t_s + self.replan_s
         return self.plan
 
@@ -182,6 +191,20 @@ class GuidanceController:
         while self.next_sample_s + self.step_s <= now_s + TIME_EPS_S:
             self.next_sample_s += self.step_s
         return skipped
+
+    def planned_speed_at(self, t_s: float) -> float | None:
+        """The plan's speed at the end of the step that holds ``t_s``: the paper's
+        ``V_{k+1} = clip(V_k + a_k T, V_min, V_max)`` from the plan's starting speed; None
+        before the first plan."""
+        if self.plan is None:
+            return None
+        u = self.cfg.uav
+        k = math.floor((t_s - self.plan.t_s) / self.step_s + 1e-9)
+        k = min(max(k, 0), len(self.plan.controls) - 1)
+        v = self.plan.speed_m_s
+        for accel in self.plan.controls[:k + 1, 0]:
+            v = min(max(v + accel * self.step_s, u.min_speed_m_s), u.max_speed_m_s)
+        return v
 
     def control_at(self, t_s: float) -> tuple[float, float] | None:
         """(accel_m_s2, bank_rad) of the current plan at ``t_s``; None before the first plan.

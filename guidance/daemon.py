@@ -20,20 +20,31 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
 - HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
   controller (component 191).
 
-Vehicle time only, except for two wall-clock rules: telemetry older than ``stale_after_s``
-(1.5 s) of wall time stops the commands (logged) until it returns, and a plan's latency is
-measured as the vehicle time elapsed from the instant it answers to its end, estimated from the
-newest stamp and the vehicle-to-wall rate of the last seconds. A plan is late (a deadline miss)
-when that latency exceeds ``plan_deadline_s`` (0.5 s of vehicle time, a quarter of the planning
-step: the vehicle flew the previous plan's control that long). A stamp that goes back by more
-than a second means the vehicle rebooted: the tracker restarts from the cue and the schedule
-from that moment.
+Vehicle time only: the vehicle's own stamps (ATTITUDE, the positions, SYSTEM_TIME) move the
+clock; camera frames are placed on it and never move it. Two wall-clock rules: telemetry older
+than ``stale_after_s`` (1.5 s) of wall time stops the commands (logged) until it returns, and a
+plan's latency is measured as the vehicle time elapsed from the instant it answers to its end,
+estimated from the newest stamp and the vehicle-to-wall rate of the last seconds. A plan is
+late (a deadline miss) when that latency exceeds ``plan_deadline_s`` (0.5 s of vehicle time, a
+quarter of the planning step: the vehicle flew the previous plan's control that long). A stamp
+that goes back by more than a second means the vehicle rebooted: the tracker restarts from the
+cue and the schedule from that moment.
 
-Profiles (``--autopilot``, ``bridge.profiles.PROFILES``): the mode asked for once at the start
-(ArduPlane GUIDED at once; PX4 OFFBOARD after a second of setpoints, as PX4 requires), never
-again if the pilot leaves it; the type_mask (134 ArduPlane, 7 PX4); and on ArduPlane a
-MAV_CMD_GUIDED_CHANGE_SPEED to the speed the plan's step ends at whenever that changes.
-SET_MESSAGE_INTERVAL asks for the SPEC's telemetry rates once.
+Who holds speed and height (``bridge.profiles``, one state machine ``guidance.handover``
+for the mode): on ArduPlane (GUIDED) the autopilot's TECS: SET_ATTITUDE_TARGET carries the
+roll alone (type_mask 198), the planned airspeed goes as MAV_CMD_GUIDED_CHANGE_SPEED (the
+speed the plan's step ends at, slewed at the planned acceleration) and the mission height as
+MAV_CMD_GUIDED_CHANGE_ALTITUDE, each sent on entering GUIDED, on a change and every
+``refresh_s``. On PX4 (OFFBOARD), whose fixed-wing attitude mode takes pitch and thrust as
+they are, the daemon closes both loops itself (``guidance.speed_height``, on measured airspeed
+and height). No open-loop throttle ever goes to an autopilot. The daemon commands only while
+the heartbeat shows the control mode, asks for it with backoff, and never fights a pilot
+who leaves it.
+
+The state comes from the vehicle's own frame (``guidance.vehicle_state``): LOCAL_POSITION_NED
+about its EKF origin, the measured airspeed, the height above home (which the planner's camera
+model uses). Camera frames come on the vehicle's link or on a link of their own
+(``camera_link``: ArduPlane does not forward the dialect's messages).
 """
 
 from __future__ import annotations
@@ -49,19 +60,27 @@ from pathlib import Path
 
 import numpy as np
 
+from bridge import codec, detections, fields, profiles
+from bridge.clock import VehicleClock
+from guidance.controller import GuidanceController
+from guidance.handover import Handover
+from guidance.models.kinematics import uav_step
+from guidance.speed_height import SpeedHeightController
+from guidance.vehicle_state import VehicleState
+
 log = logging.getLogger("guidance")
 
 EXIT_BAD_INPUT = 2
 TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
                       "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
                       "SYSTEM_TIME": 1.0}
+ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")      # asked for with REQUEST_MESSAGE
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
 RATE_WINDOW_S = 2.0          # wall seconds of stamps behind the vehicle-to-wall rate
 RATE_MIN_SPAN_S = 0.5        # ... and the least that makes it known
-MODE_RETRY_S = 2.0           # vehicle seconds between mode requests
-MODE_TRIES = 3
-PX4_PRESTREAM_S = 1.0        # PX4 wants setpoints for 1 s before OFFBOARD
-STATE_HISTORY = 32           # LOCAL_POSITION_NED samples kept (3 s at 10 Hz)
+MAX_BATCH = 64               # messages handled between two services of the schedule
+MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
+FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
 
 
 @dataclass(frozen=True)
@@ -76,13 +95,14 @@ class DaemonSettings:
     frame_wait_s: float = 0.2             # vehicle
     set_mode: bool = True
     request_rates: bool = True
+    refresh_s: float = 10.0               # vehicle seconds between repeats of speed/height
     status_every_s: float = 50.0          # vehicle seconds between status lines
 
 
 @dataclass
 class DaemonCounters:
     commands_sent: int = 0                # SET_ATTITUDE_TARGET
-    other_commands_sent: int = 0          # COMMAND_LONG
+    other_commands_sent: int = 0          # COMMAND_LONG / COMMAND_INT
     acks: dict = field(default_factory=dict)          # "command:result" -> count
     rejected_fields: dict = field(default_factory=dict)
     frames: int = 0
@@ -93,37 +113,25 @@ class DaemonCounters:
     plans_without_frame: int = 0          # planned after frame_wait_s without that frame
 
 
-@dataclass
-class UavSample:
-    t_s: float
-    north_m: float
-    east_m: float
-    speed_m_s: float
-    course_rad: float
-
-    def as_array(self) -> np.ndarray:
-        return np.array([self.north_m, self.east_m, self.speed_m_s, self.course_rad])
-
-
 class Daemon:
     """The loop around one link, one controller and one vehicle."""
 
     def __init__(self, link, cfg, prior, settings: DaemonSettings | None = None,
-                 wall_clock=time.monotonic):
-        from bridge import codec, detections, fields, profiles
-        from bridge.clock import VehicleClock
-        from guidance.controller import GuidanceController
-        from guidance.thrust import ThrustModel
-
-        self.codec, self.detections, self.fields = codec, detections, fields
+                 wall_clock=time.monotonic, camera_link=None):
         self.link = link
+        self.camera_link = camera_link
         self.cfg = cfg
         self.settings = st = settings or DaemonSettings()
-        self.profile = profiles.PROFILES[st.profile]
+        self.profile = p = profiles.PROFILES[st.profile]
         self.wall = wall_clock
         self.clock = VehicleClock()
         self.ctl = GuidanceController(cfg, prior)
-        self.thrust = ThrustModel.from_config(cfg)
+        self.handover = Handover("GUIDED" if p.name == "ardupilot" else "OFFBOARD",
+                                 set_mode=st.set_mode, prestream_s=p.prestream_s,
+                                 stream_outside_mode=p.stream_outside_mode)
+        self.speed_height = SpeedHeightController() if p.speed_height == "daemon" else None
+        o = cfg.origin
+        self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m))
         self.assembler = detections.FrameAssembler()
         self.counters = DaemonCounters()
         self.cmd_period_s = 1.0 / st.command_rate_hz
@@ -133,29 +141,24 @@ class Daemon:
         self._last_rx_wall: float | None = None
         self._fresh = False
         self._stale_since: float | None = None
-        self._states: deque = deque(maxlen=STATE_HISTORY)
-        self._lpn_seen = False
-        self._gpi_warned = False
-        o = cfg.origin
-        self.origin = fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
         self._frame_t: dict[int, float] = {}
         self._next_cmd_s: float | None = None
-        self._last_cmd_ctrl: tuple | None = None
+        self._last_cmd_s: float | None = None
         self._stream_since_s: float | None = None
         self._next_hb_v: float | None = None
         self._next_hb_wall = 0.0
         self._vehicle_hb = None
-        self._mode_tries = 0
-        self._mode_next_s = 0.0
-        self._mode_done = False
-        self._in_mode: bool | None = None
         self._rates_asked = False
-        self._last_speed_cmd: float | None = None
+        self._speed_sent: tuple[float, float] | None = None     # (t_s, m/s)
+        self._height_sent_s: float | None = None
         self._next_status_s: float | None = None
+        self._next_flight_s = 0.0
         self._stop = False
         self.energy_reported_wh: float | None = None
+        self.power_reported_w: float | None = None
         self.samples: list = []
         self.plans: list = []
+        self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
         self._unfinished: list = []       # plans whose latency waits for the rate
         self.events: list = []
 
@@ -177,18 +180,28 @@ class Daemon:
             self.step(self.wall() + 0.05)
 
     def step(self, deadline_s: float) -> None:
+        if self.camera_link is not None:
+            while (msg := self.camera_link.recv(self.wall())) is not None:
+                self._handle(msg, from_camera=True)
         msg = self.link.recv(deadline_s)
-        if msg is not None:
+        for _ in range(MAX_BATCH):                 # what is already here, then one service
+            if msg is None:
+                break
             self._handle(msg)
+            msg = self.link.recv(self.wall())
+        else:
+            if msg is not None:
+                self._handle(msg)
         self._service()
 
     # ---- receiving ----------------------------------------------------------------------
-    def _handle(self, msg) -> None:
-        codec = self.codec
+    def _handle(self, msg, from_camera: bool = False) -> None:
         mtype = msg.get_type()
+        if from_camera and mtype not in ("DETECTION_FRAME", "DETECTION"):
+            return                         # the camera's link carries frames, nothing else
         try:
             value = codec.decode(msg)
-        except self.fields.FieldError as e:
+        except fields.FieldError as e:
             d = self.counters.rejected_fields
             d[mtype] = n = d.get(mtype, 0) + 1
             if n <= 3 or n % 100 == 0:
@@ -196,36 +209,39 @@ class Daemon:
             return
         if value is None:
             return
-        stamp = None
-        if mtype in STAMPED:
-            stamp = value.time_boot_s
-        elif mtype == "DETECTION_FRAME":
-            stamp = value.time_boot_s
-        if stamp is not None and not self._stamp(stamp):
+        if mtype in STAMPED and not self._stamp(value.time_boot_s):
             return
+        if mtype == "DETECTION_FRAME" and not self.ctl.started:
+            return                     # a frame maps to the vehicle's timeline: none yet
+        v = self.vehicle
         if mtype == "HEARTBEAT":
             if msg.get_srcComponent() == self.settings.target_component:
                 self._on_vehicle_heartbeat(value)
         elif mtype == "LOCAL_POSITION_NED":
-            self._lpn_seen = True
-            self._add_state(value.time_boot_s, value.north_m, value.east_m, value.vn_m_s,
-                            value.ve_m_s)
-        elif mtype == "GLOBAL_POSITION_INT" and not self._lpn_seen:
-            if not self._gpi_warned:
-                self._gpi_warned = True
-                log.warning("no LOCAL_POSITION_NED from the vehicle: using GLOBAL_POSITION_INT "
-                            "about the configured origin (%.6f, %.6f), which must be the "
-                            "origin of the camera's local frame", self.origin.lat_deg,
-                            self.origin.lon_deg)
-            north, east, _ = self.origin.to_ned(value.lat_deg, value.lon_deg, value.alt_amsl_m)
-            self._add_state(value.time_boot_s, north, east, value.vn_m_s, value.ve_m_s)
+            v.on_local(self._timeline(value.time_boot_s), value)
+        elif mtype == "GLOBAL_POSITION_INT":
+            v.on_global(self._timeline(value.time_boot_s), value)
+        elif mtype == "ATTITUDE":
+            v.on_attitude(self._timeline(value.time_boot_s), value)
+        elif mtype == "VFR_HUD":
+            if self.clock.now_s is not None:
+                v.on_vfr_hud(self.clock.now_s, value)
+        elif mtype == "GPS_GLOBAL_ORIGIN":
+            v.on_origin(value)
+        elif mtype == "HOME_POSITION":
+            v.on_home(value)
         elif mtype == "BATTERY_STATUS":
             if value.energy_consumed_wh is not None:
                 self.energy_reported_wh = value.energy_consumed_wh
+            if value.voltage_v is not None and value.current_a is not None:
+                self.power_reported_w = value.voltage_v * value.current_a        # P = U I
         elif mtype == "COMMAND_ACK":
             key = f"{value.command}:{value.result}"
             self.counters.acks[key] = self.counters.acks.get(key, 0) + 1
-            if value.result != codec.MAV_RESULT_ACCEPTED:
+            accepted = value.result == codec.MAV_RESULT_ACCEPTED
+            if value.command == codec.MAV_CMD_DO_SET_MODE:
+                self.handover.on_ack(accepted)
+            if not accepted:
                 log.info("command %d refused by the vehicle (result %d)", value.command,
                          value.result)
         elif mtype == "DETECTION_FRAME":
@@ -233,11 +249,11 @@ class Daemon:
             self._on_frame_part(value)
         elif mtype == "DETECTION":
             self._on_frame_part(value)
-
-    def _add_state(self, boot_s, north_m, east_m, vn_m_s, ve_m_s) -> None:
-        """A UAV state sample: position, ground speed and course (the paper's V and theta)."""
-        self._states.append(UavSample(self._timeline(boot_s), north_m, east_m,
-                                      math.hypot(vn_m_s, ve_m_s), math.atan2(ve_m_s, vn_m_s)))
+        if not self.ctl.started and v.latest is not None:
+            self._start_mission(v.latest.t_s)
+        for note in v.notes:
+            log.warning(note) if "no LOCAL_POSITION_NED" in note else log.info(note)
+        v.notes.clear()
 
     def _timeline(self, boot_s: float) -> float:
         return boot_s + self._boot_zero_s
@@ -247,7 +263,7 @@ class Daemon:
         try:
             before = self.clock.now_s
             reading = self.clock.update(boot_s)
-        except self.fields.FieldError as e:
+        except fields.FieldError as e:
             d = self.counters.rejected_fields
             d["clock"] = d.get("clock", 0) + 1
             log.info("rejected a time stamp: %s", e)
@@ -262,29 +278,36 @@ class Daemon:
                 self._rate.clear()                 # the pause is not a rate
             self._fresh = True
             self._stale_since = None
-        if reading.rebooted or not self.ctl.started:
+        if reading.rebooted:
             self._boot_zero_s = reading.t_s - reading.boot_s
-            if reading.rebooted:
-                self.counters.reboots += 1
-                log.info("t=%.2f s: vehicle time went back to %.2f s: the vehicle rebooted; "
-                         "restarting the tracker from the cue", reading.t_s, reading.boot_s)
-                self._event(reading.t_s, "reboot")
-                self.assembler = self.detections.FrameAssembler()
-                self._frame_t.clear()
-                self._states.clear()
-                self._rate.clear()
-            else:
-                log.info("t=%.2f s: first telemetry; mission clock starts", reading.t_s)
-            self.ctl.start(reading.t_s, self._boot_zero_s)
-            self._next_cmd_s = reading.t_s
+            self.counters.reboots += 1
+            log.info("t=%.2f s: vehicle time went back to %.2f s: the vehicle rebooted; "
+                     "restarting the tracker from the cue", reading.t_s, reading.boot_s)
+            self._event(reading.t_s, "reboot")
+            self.assembler = detections.FrameAssembler()
+            self._frame_t.clear()
+            self.vehicle.clear()
+            self._rate.clear()
+            self._start_mission(reading.t_s)
+        elif self._next_hb_v is None:                   # the first stamp: the boot offset
+            self._boot_zero_s = reading.t_s - reading.boot_s
             self._next_hb_v = reading.t_s
-            self._next_status_s = reading.t_s + self.settings.status_every_s
-            self._stream_since_s = None
         if before is None or self.clock.now_s > before:
             self._rate.append((wall, self.clock.now_s))
             while len(self._rate) > 2 and wall - self._rate[0][0] > RATE_WINDOW_S:
                 self._rate.popleft()
         return True
+
+    def _start_mission(self, t_s: float) -> None:
+        """(Re)start the tracker and the schedule at vehicle time ``t_s``: the first time once
+        the vehicle has given a position (a plan needs one at its instant)."""
+        if not self.ctl.started:
+            log.info("t=%.2f s: first position from the vehicle; mission clock starts", t_s)
+        self.ctl.start(t_s, self._boot_zero_s)
+        self._next_cmd_s = t_s
+        self._next_hb_v = t_s
+        self._next_status_s = t_s + self.settings.status_every_s
+        self._stream_since_s = None
 
     def _event(self, t_s: float | None, what: str) -> None:
         """A logged state change, with the UNIX time the tlog's records are stamped in."""
@@ -299,17 +322,17 @@ class Daemon:
             if hb.autopilot != self.profile.autopilot:
                 log.warning("the vehicle's autopilot id is %d, the %s profile expects %d",
                             hb.autopilot, self.profile.name, self.profile.autopilot)
-        in_mode = self.profile.in_control_mode(hb)
-        if self._in_mode and not in_mode:
-            log.info("vehicle left the %s control mode (custom mode %d): its attitude targets "
-                     "are ignored until it returns; not asking again", self.profile.name,
-                     hb.custom_mode)
-            self._mode_done = True
-        elif in_mode and self._in_mode is False:
-            log.info("vehicle in the %s control mode", self.profile.name)
-        if in_mode:
-            self._mode_done = True
-        self._in_mode = in_mode
+        was = self.handover.commanding
+        line = self.handover.on_heartbeat(self.clock.now_s or 0.0,
+                                          self.profile.in_control_mode(hb))
+        if line is not None:
+            log.info(line)
+            self._event(self.clock.now_s, self.handover.state)
+        if self.handover.commanding and not was:
+            self._speed_sent = None                    # GUIDED forgets them: say them again
+            self._height_sent_s = None
+            if self.speed_height is not None:
+                self.speed_height.reset()
 
     def _on_frame_part(self, part) -> None:
         done = self.assembler.add(part)
@@ -378,26 +401,16 @@ class Daemon:
                                  "means": means[:, :2].tolist()})
             ctl.next_sample_s = t + ctl.step_s
 
-    def _state_at(self, t_s: float) -> UavSample | None:
-        """The state sample at t_s, else the latest before it, else None."""
-        best = None
-        for s in self._states:
-            if s.t_s <= t_s + 1e-6 and (best is None or s.t_s > best.t_s):
-                best = s
-        return best
-
     def _maybe_plan(self, now: float) -> None:
         ctl = self.ctl
         t_p = ctl.next_plan_s
         if now < t_p - 1e-9 or not self._frame_wait_over(t_p, now):
             return
-        sample = self._state_at(t_p)
+        sample = self.vehicle.sample_at(t_p)
         if sample is None:
             return
         uav = sample.as_array()
         if t_p - sample.t_s > 1e-6:                      # predict the gap with the model
-            from guidance.models.kinematics import uav_step
-
             accel, bank = ctl.control_at(sample.t_s) or (0.0, 0.0)
             u = self.cfg.uav
             n, e, v, h = uav_step(*uav, accel, bank, t_p - sample.t_s, u.min_speed_m_s,
@@ -405,8 +418,10 @@ class Daemon:
             uav = np.array([n, e, v, h])
         if ctl.wait_for(t_p):
             self.counters.plans_without_frame += 1
+        height = self.vehicle.height_m(t_p)
         w0 = self.wall()
-        plan = ctl.make_plan(t_p, uav)
+        plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
+                             and height >= MIN_PLAN_HEIGHT_M else None)
         w1 = self.wall()
         v1 = self._vehicle_now(w1)
         self._send_command(max(t_p, v1))
@@ -449,62 +464,91 @@ class Daemon:
         self._next_cmd_s = tau + self.cmd_period_s
 
     def _send_command(self, tau: float) -> None:
-        codec, st = self.codec, self.settings
+        """The setpoint for command tick ``tau``; speed and height commands when due."""
+        st, ho = self.settings, self.handover
+        if not ho.streaming:
+            return
         accel, bank = self.ctl.control_at(tau)
-        last = self._states[-1] if self._states else None
-        u = self.cfg.uav
-        speed = u.initial_speed_m_s if last is None else last.speed_m_s
-        if last is not None:          # the speed expected halfway through this command
-            speed += accel * (tau - last.t_s + 0.5 * self.cmd_period_s)
-        speed = min(max(speed, u.min_speed_m_s), u.max_speed_m_s)
-        thrust = self.thrust.throttle(accel, speed)
+        target = round(self.ctl.planned_speed_at(tau), 1)   # the airspeed this step ends at
+        pitch, thrust = 0.0, 0.0                         # not read under type_mask 198
+        if self.speed_height is not None:
+            pitch, thrust = self._speed_height_loop(tau, bank, target)
+            if pitch is None:
+                return                                   # no fresh airspeed and height
         msg = codec.encode_attitude_target(
             max(tau - self._boot_zero_s, 0.0), bank, thrust, target_system=st.target_system,
-            target_component=st.target_component, type_mask=self.profile.type_mask)
+            target_component=st.target_component, type_mask=self.profile.type_mask,
+            pitch_rad=pitch)
         if self.link.send(msg):
             self.counters.commands_sent += 1
             if self._stream_since_s is None:
                 self._stream_since_s = tau
-        if self.profile.name == "ardupilot" and (accel, bank) != self._last_cmd_ctrl:
-            target = round(min(max(speed + accel * self.ctl.step_s, u.min_speed_m_s),
-                               u.max_speed_m_s), 1)
-            if target != self._last_speed_cmd:
-                self._send_long(self.profile.change_speed(st.target_system, st.target_component,
-                                                          target, abs(accel)))
-                self._last_speed_cmd = target
-        self._last_cmd_ctrl = (accel, bank)
+        self._last_cmd_s = tau
+        if tau >= self._next_flight_s:
+            self._record_flight(tau, bank, target)
+        if not ho.commanding:
+            return
+        p = self.profile
+        if p.speed_command is not None and (
+                self._speed_sent is None or self._speed_sent[1] != target
+                or tau - self._speed_sent[0] >= st.refresh_s):
+            self._send_long(p.change_speed(st.target_system, st.target_component, target,
+                                           max(abs(accel), 0.1)))
+            self._speed_sent = (tau, target)
+        if p.altitude_command and (self._height_sent_s is None
+                                   or tau - self._height_sent_s >= st.refresh_s):
+            self._send_long(p.change_altitude(st.target_system, st.target_component,
+                                              self.cfg.scenario.altitude_m))
+            self._height_sent_s = tau
+
+    def _speed_height_loop(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float):
+        """(pitch_rad, thrust_norm) from the daemon's own loops, or (None, None) without a
+        fresh measured airspeed and height."""
+        v = self.vehicle
+        airspeed, height = v.airspeed_m_s(tau), v.height_m(tau)
+        climb = v.climb_m_s(tau)
+        if airspeed is None or height is None:
+            return None, None
+        dt = self.cmd_period_s if self._last_cmd_s is None else \
+            min(max(tau - self._last_cmd_s, 1e-3), 1.0)
+        roll = v.roll_rad(tau)
+        return self.speed_height.step(dt, airspeed, height, 0.0 if climb is None else climb,
+                                      bank_rad if roll is None else roll, airspeed_cmd_m_s,
+                                      self.cfg.scenario.altitude_m)
+
+    def _record_flight(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float) -> None:
+        v = self.vehicle
+        self._next_flight_s = tau + FLIGHT_EVERY_S
+        self.flight.append({"t_s": tau, "boot_s": tau - self._boot_zero_s,
+                            "commanding": self.handover.commanding, "bank_cmd_rad": bank_rad,
+                            "airspeed_cmd_m_s": airspeed_cmd_m_s, "roll_rad": v.roll_rad(tau),
+                            "airspeed_m_s": v.airspeed_m_s(tau), "height_m": v.height_m(tau),
+                            "energy_wh": self.energy_reported_wh,
+                            "power_w": self.power_reported_w})
 
     def _send_long(self, msg) -> None:
         if self.link.send(msg):
             self.counters.other_commands_sent += 1
 
     def _modes_and_rates(self, now: float) -> None:
-        st, codec = self.settings, self.codec
-        if self._vehicle_hb is None or (self.ctl.plan is None and now < self.ctl.t0_s + 1.0):
-            return                         # the first plan goes first
+        st = self.settings
+        if self._vehicle_hb is None:
+            return
         if st.request_rates and not self._rates_asked:
             self._rates_asked = True
             for name, hz in TELEMETRY_RATES_HZ.items():
                 self._send_long(codec.encode_set_message_interval(
                     st.target_system, st.target_component, codec.MSG_ID[name], hz))
-        if not st.set_mode or self._mode_done or self._in_mode or now < self._mode_next_s:
-            return
-        if self.profile.name == "px4" and (self._stream_since_s is None
-                                           or now - self._stream_since_s < PX4_PRESTREAM_S):
-            return
-        if self._mode_tries >= MODE_TRIES:
-            log.warning("the vehicle did not enter the %s control mode after %d requests; "
-                        "switch it by hand", self.profile.name, MODE_TRIES)
-            self._mode_done = True
-            return
-        self._mode_tries += 1
-        self._mode_next_s = now + MODE_RETRY_S
-        log.info("t=%.2f s: asking the vehicle for its %s control mode (custom mode %d)", now,
-                 self.profile.name, self.profile.mode_custom)
-        self._send_long(self.profile.set_mode(st.target_system, st.target_component))
+            for name in ONE_SHOT:
+                self._send_long(codec.encode_request_message(
+                    st.target_system, st.target_component, codec.MSG_ID[name]))
+        streamed = 0.0 if self._stream_since_s is None else now - self._stream_since_s
+        if self.ctl.plan is not None and self.handover.ask_now(now, streamed):
+            log.info("t=%.2f s: asking the vehicle for %s (request %d)", now,
+                     self.handover.mode_name, self.handover.requests)
+            self._send_long(self.profile.set_mode(st.target_system, st.target_component))
 
     def _heartbeat(self, wall: float) -> None:
-        codec = self.codec
         now = self.clock.now_s
         due = (self._fresh and self._next_hb_v is not None and now >= self._next_hb_v) or \
             (not self._fresh and wall >= self._next_hb_wall)
@@ -520,9 +564,10 @@ class Daemon:
         self._next_status_s = now + self.settings.status_every_s
         means, covs = self.ctl.estimate(now)
         sd = ", ".join(f"{math.sqrt(np.trace(c[:2, :2])):.0f}" for c in covs)
-        log.info("t=%.0f s: %d plans (%d late), %d commands, %d frames, track sd %s m",
-                 now, len(self.plans), sum(bool(p["missed"]) for p in self.plans),
-                 self.counters.commands_sent, self.counters.frames, sd)
+        log.info("t=%.0f s: %s, %d plans (%d late), %d commands, %d frames, track sd %s m",
+                 now, self.handover.state, len(self.plans),
+                 sum(bool(p["missed"]) for p in self.plans), self.counters.commands_sent,
+                 self.counters.frames, sd)
 
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:
@@ -546,9 +591,14 @@ class Daemon:
                           "duplicates": self.assembler.duplicates},
             "link": self.link.counters.snapshot(),
             "signing": None if (s := self.link.signing_counters()) is None else asdict(s),
+            "handover": {"state": self.handover.state, "requests": self.handover.requests,
+                         "refusals": self.handover.refusals,
+                         "entries": self.handover.entries, "exits": self.handover.exits},
+            "position_source": self.vehicle.source,
             **asdict(self.counters),
         }
 
     def write_record(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps({"summary": self.summary(), "samples": self.samples,
-                                          "plans": self.plans, "events": self.events}))
+                                          "plans": self.plans, "events": self.events,
+                                          "flight": self.flight}))

@@ -26,14 +26,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mavlink", required=True, metavar="URL",
                    help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
     p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
+    p.add_argument("--camera", metavar="URL",
+                   help="a link of its own for the camera's DETECTION_FRAME / DETECTION (a "
+                        "camera process, e.g. udpin:127.0.0.1:14600); default: they come on "
+                        "the vehicle's link, as from the bundled sim-vehicle")
     p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
                    "--cue-out writes one); default: diffuse around the local origin")
     p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
                    "or a passphrase, SHA-256 as MAVProxy)")
     p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
-                   help="profile of the vehicle: mode, type_mask, speed command (default "
-                        "ardupilot, which the bundled sim-vehicle is)")
+                   help="profile of the vehicle: its control mode and who holds speed and "
+                        "height (default ardupilot, which the bundled sim-vehicle is)")
     p.add_argument("--no-set-mode", action="store_true",
                    help="never ask the vehicle for its control mode (switch it by hand)")
     p.add_argument("--plan-deadline", type=argtypes.positive_number, default=0.5,
@@ -71,10 +75,15 @@ def main(argv: list[str] | None = None) -> int:
         link = Link(args.mavlink, source_system=args.sysid,
                     source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
                     target_system=args.target_system, signing=signing, tlog=args.tlog)
+        camera = None if not args.camera else Link(
+            args.camera, source_system=args.sysid,
+            source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
+            target_system=args.target_system,
+            signing=Signing.from_file(args.signing_key) if args.signing_key else None)
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
                                   plan_deadline_s=args.plan_deadline,
                                   set_mode=not args.no_set_mode)
-        daemon = Daemon(link, cfg, prior, settings)
+        daemon = Daemon(link, cfg, prior, settings, camera_link=camera)
     except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
         where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \
             and not str(e).startswith(str(args.config)) else ""
@@ -99,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.record:
             daemon.write_record(args.record)
         link.close()
+        if camera is not None:
+            camera.close()
     return code
 
 

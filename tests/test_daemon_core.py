@@ -1,9 +1,7 @@
 """The daemon's core without MAVLink: the controller in lockstep with the sim's world must be
-``run_mission`` exactly; the schedule, the cue and the thrust model on their own."""
+``run_mission`` exactly; the schedule and the cue on their own."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
@@ -12,7 +10,6 @@ from guidance.config import config_from_dict
 from guidance.controller import GuidanceController
 from guidance.cue import CueError, Prior
 from guidance.mission import run_mission
-from guidance.thrust import ThrustModel
 from guidance.tracker import Frame
 from sim_vehicle.vehicle import SimWorld
 
@@ -127,26 +124,3 @@ def test_diffuse_prior_is_the_spawn_disc():
     p = Prior.diffuse(cfg)
     assert p.means.shape == (2, 4) and np.all(p.means == 0.0)
     assert p.covs[0, 0, 0] == cfg.scenario.target_spawn_radius_m ** 2
-
-
-# ---- the thrust model ----------------------------------------------------------------------
-def test_thrust_round_trip_and_envelope():
-    model = ThrustModel(16.0, 25.0, 2.0)
-    for v in np.linspace(16.0, 25.0, 7):
-        for a in np.linspace(-2.0, 2.0, 9):
-            t = model.throttle(a, v)
-            assert 0.0 <= t <= 1.0
-            assert model.accel(t, v) == pytest.approx(a, abs=1e-12)
-    assert model.throttle(-2.0, 16.0) == pytest.approx(0.0, abs=1e-12)   # the corners
-    assert model.throttle(2.0, 25.0) == pytest.approx(1.0, abs=1e-12)
-    assert model.throttle(0.0, 20.5) == pytest.approx(0.5)               # trim mid-range
-    assert model.accel_per_throttle_m_s2 == pytest.approx(2.0 / 0.35)
-    assert model.accel(1.0, 16.0) == 2.0 and model.accel(0.0, 25.0) == -2.0  # clipped
-
-
-def test_thrust_model_refuses_nonsense():
-    with pytest.raises(ValueError):
-        ThrustModel(16.0, 25.0, 2.0, trim_lo=0.7, trim_hi=0.6)
-    with pytest.raises(ValueError):
-        ThrustModel(16.0, 25.0, 0.0)
-    assert math.isclose(ThrustModel.from_config(_cfg()).max_accel_m_s2, 2.0)

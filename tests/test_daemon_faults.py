@@ -35,6 +35,7 @@ from guidance.config import with_overrides
 from guidance.mission import run_mission
 from guidance.sitl import default_config, summarise
 
+HANDOVER_EVENTS = ("waiting", "asking", "in_control", "pilot")   # guidance.handover's states
 pytestmark = pytest.mark.scenario
 
 LOITER_BANK_RAD = math.radians(20.0)
@@ -112,7 +113,7 @@ def test_sim_paused_daemon_stops_commanding_and_resumes(tmp_path):
     sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{port}", speedup=10.0,
                     duration_s=40.0)
     try:
-        wait_until(lambda: "first telemetry" in daemon.text(), 30.0, "daemon hears the sim")
+        wait_until(lambda: "mission clock starts" in daemon.text(), 30.0, "daemon hears the sim")
         time.sleep(1.0)                                       # ~10 s of vehicle time
         sim.pause()
         time.sleep(2.5)
@@ -125,6 +126,7 @@ def test_sim_paused_daemon_stops_commanding_and_resumes(tmp_path):
     rec = daemon.data()
     d, events = rec["summary"], rec["events"]
     assert d["stale_events"] == 1
+    events = [e for e in events if e["event"] not in HANDOVER_EVENTS]
     assert [e["event"] for e in events] == ["telemetry lost", "telemetry back"]
     lost, back = events[0]["unix_s"], events[1]["unix_s"]
     assert 0.7 <= back - lost <= 3.0                        # 2.5 s pause less the 1.5 s wait
@@ -189,7 +191,8 @@ def test_vehicle_time_jumping_back_restarts_the_tracker(tmp_path):
     rec = daemon.data()
     d = rec["summary"]
     assert d["clock"]["reboots"] == 1 and d["tracker_restarts"] == 1 and d["reboots"] == 1
-    assert [e["event"] for e in rec["events"]] == ["telemetry lost", "telemetry back", "reboot"]
+    assert [e["event"] for e in rec["events"] if e["event"] not in HANDOVER_EVENTS] == [
+        "telemetry lost", "telemetry back", "reboot"]
     assert "rebooted" in daemon.text()
     boots = [s["boot_s"] for s in rec["samples"]]
     restart = next(i for i in range(1, len(boots)) if boots[i] < boots[i - 1])

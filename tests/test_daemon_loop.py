@@ -3,6 +3,7 @@ the command stream, the autopilot profiles, staleness and rejected fields, deter
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 
@@ -88,6 +89,10 @@ class ScriptedVehicle:
                     lat, lon, alt = self.origin.to_geodetic(u.north_m, u.east_m, -500.0)
                     msgs.append(_from(codec.encode_global_position_int(
                         t, lat, lon, alt, 500.0, vn, ve, 0.0, None)))
+            if w.tick % 12 == 0:                                  # ~4 Hz
+                msgs.append(_from(codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s,
+                                                       math.degrees(u.heading_rad) % 360.0,
+                                                       0.5, 800.0, 0.0)))
             if w.frame_due():
                 frame, _, seq = w.observe()
                 msgs += [_from(m, 100) for m in detections.encode_frame(
@@ -127,16 +132,19 @@ def test_command_stream_at_10_hz_with_the_profile_mask():
     assert len(link.of_type("HEARTBEAT")) >= 6                 # 1 Hz of vehicle time
 
 
-def test_without_local_position_the_global_one_is_used():
+def test_without_local_position_the_global_one_is_used_after_a_grace(caplog):
     d, link, wall, v = _rig(mode=codec.ARDUPLANE_MODE_GUIDED)
     v.local = False
     v.fly(4.5)
-    plan_uav = np.array(d.plans[1]["uav"])                    # planned from at t = 4 s
+    # LOCAL_POSITION_NED gets 3 s to start; the mission clock starts with the first position
+    assert [p["t_s"] for p in d.plans] == [3.0] and d.vehicle.source == "global"
+    plan_uav = np.array(d.plans[0]["uav"])
     u = v.world.scenario.uav
-    assert len(d.plans) == 2 and d.plans[1]["t_s"] == 4.0
-    assert np.hypot(*(plan_uav[:2] - [u.north_m + 80.0 * math.cos(u.heading_rad),
-                                      u.east_m + 80.0 * math.sin(u.heading_rad)])) < 0.05
+    assert np.hypot(*(plan_uav[:2] - [u.north_m + 60.0 * math.cos(u.heading_rad),
+                                      u.east_m + 60.0 * math.sin(u.heading_rad)])) < 0.05
     assert plan_uav[2] == pytest.approx(20.0, abs=0.02)       # cm/s on the wire
+    said = [r for r in caplog.records if "no LOCAL_POSITION_NED" in r.getMessage()]
+    assert len(said) == 1 and "the configured origin" in said[0].getMessage()
 
 
 def test_ardupilot_asks_for_guided_and_never_fights_the_pilot():
@@ -144,18 +152,51 @@ def test_ardupilot_asks_for_guided_and_never_fights_the_pilot():
     v.fly(3.0)
     asks = link.commands(codec.MAV_CMD_DO_SET_MODE)
     assert len(asks) == 2 and (asks[0].param1, asks[0].param2) == (1, 15)   # t = 0 and 2 s
+    assert not link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)   # refused outside GUIDED
     v.mode = codec.ARDUPLANE_MODE_GUIDED
     v.fly(2.0)
-    v.mode = codec.ARDUPLANE_MODE_LOITER                        # the pilot takes over
-    v.fly(6.0)
-    assert len(link.commands(codec.MAV_CMD_DO_SET_MODE)) == 2
     speeds = link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)
-    assert speeds and all(16.0 <= s.param2 <= 25.0 and s.param1 == 0 for s in speeds)
+    (alt,) = link.of_type("COMMAND_INT")
+    assert alt.command == codec.MAV_CMD_GUIDED_CHANGE_ALTITUDE and alt.z == 500.0
+    assert alt.frame == codec.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    v.mode = codec.ARDUPLANE_MODE_LOITER                        # the pilot takes over
+    v.fly(0.1)
+    n_cmd = len(link.of_type("SET_ATTITUDE_TARGET"))
+    v.fly(6.0)
+    assert len(link.commands(codec.MAV_CMD_DO_SET_MODE)) == 2    # never asked again
+    assert len(link.of_type("SET_ATTITUDE_TARGET")) == n_cmd     # and nothing flown
+    assert d.handover.state == "pilot" and d.handover.exits == 1
+    v.mode = codec.ARDUPLANE_MODE_GUIDED                        # the pilot gives it back
+    v.fly(1.5)
+    assert len(link.of_type("SET_ATTITUDE_TARGET")) > n_cmd
+    assert len(link.of_type("COMMAND_INT")) == 2                # the height said again
+    assert len(link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)) > len(speeds)
+    speeds = link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)
+    assert speeds and all(16.0 <= s.param2 <= 25.0 and s.param1 == 0 and s.param3 > 0
+                          for s in speeds)
+    for c in link.of_type("SET_ATTITUDE_TARGET"):                # roll only: TECS has the rest
+        assert c.type_mask == 198 and c.thrust == 0.0
     rates = link.commands(codec.MAV_CMD_SET_MESSAGE_INTERVAL)
     assert sorted(int(r.param1) for r in rates) == sorted(
         codec.MSG_ID[n] for n in ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
                                   "VFR_HUD", "SYS_STATUS", "BATTERY_STATUS", "SYSTEM_TIME"))
     assert {r.param2 for r in rates if r.param1 == codec.MSG_ID["ATTITUDE"]} == {50_000.0}
+    asked = {int(r.param1) for r in link.commands(codec.MAV_CMD_REQUEST_MESSAGE)}
+    assert asked == {codec.MSG_ID["GPS_GLOBAL_ORIGIN"], codec.MSG_ID["HOME_POSITION"]}
+
+
+def test_with_no_set_mode_it_waits_for_the_pilot():
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
+    link, wall = FakeLink(), Clock()
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(set_mode=False),
+               wall_clock=wall)
+    v = ScriptedVehicle(cfg, d, link, wall, 0)
+    v.fly(5.0)
+    assert not link.commands(codec.MAV_CMD_DO_SET_MODE)
+    assert not link.of_type("SET_ATTITUDE_TARGET") and d.plans      # plans, flies nothing
+    v.mode = codec.ARDUPLANE_MODE_GUIDED
+    v.fly(1.0)
+    assert link.of_type("SET_ATTITUDE_TARGET") and not link.commands(codec.MAV_CMD_DO_SET_MODE)
 
 
 def test_px4_streams_a_second_before_asking_for_offboard():
@@ -167,6 +208,17 @@ def test_px4_streams_a_second_before_asking_for_offboard():
     (ask,) = link.commands(codec.MAV_CMD_DO_SET_MODE)
     assert (ask.param1, ask.param2) == (1, 6)
     assert not link.commands(codec.MAV_CMD_GUIDED_CHANGE_SPEED)
+    assert not link.of_type("COMMAND_INT")
+    # pitch and thrust are the daemon's own loops: at the commanded speed and height (the
+    # scripted vehicle flies 20 m/s at 500 m) the thrust is near trim; slower, more thrust
+    first = link.of_type("SET_ATTITUDE_TARGET")[-1]
+    v.world.uav = dataclasses.replace(v.world.uav, speed_m_s=16.5)
+    v.fly(3.0)
+    slow = link.of_type("SET_ATTITUDE_TARGET")[-1]
+    assert 0.0 < first.thrust < 1.0 and slow.thrust > first.thrust
+    for c in link.of_type("SET_ATTITUDE_TARGET"):
+        pitch = fields.quat_to_euler(c.q)[1]
+        assert abs(pitch) <= math.radians(20.0) + 1e-6
 
 
 def test_stale_telemetry_stops_commands_and_heartbeats_go_on():
@@ -181,7 +233,7 @@ def test_stale_telemetry_stops_commands_and_heartbeats_go_on():
     assert len(link.of_type("HEARTBEAT")) >= n_hb + 3         # 1 Hz of wall time now
     v.fly(1.0)
     assert len(link.of_type("SET_ATTITUDE_TARGET")) > n_cmd
-    assert [e["event"] for e in d.events] == ["telemetry lost", "telemetry back"]
+    assert [e["event"] for e in d.events] == ["in_control", "telemetry lost", "telemetry back"]
 
 
 def test_bad_fields_are_counted_and_do_not_move_the_clock():
