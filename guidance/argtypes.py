@@ -73,6 +73,11 @@ def system_id(text: str) -> int:
     return _number(text, int, "an integer 1..255", lambda v: 1 <= v <= 255)
 
 
+def instance(text: str) -> int:
+    """A SITL instance number: an integer 0..9 (it shifts the autopilot's ports)."""
+    return _number(text, int, "an integer 0..9", lambda v: 0 <= v <= 9)
+
+
 def json_safe(obj):
     """Copy with non-finite floats as None (JSON has no NaN)."""
     if isinstance(obj, float):

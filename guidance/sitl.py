@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -35,14 +34,22 @@ import yaml
 
 from guidance import argtypes
 from guidance.argtypes import json_safe
+from guidance.children import child_env as _env
+from guidance.children import python_cmd, stop_process
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+from guidance.flight_metrics import flight_metrics, fmt, tracking_metrics
+from guidance.sitl_autopilot import (
+    DEFAULT_AUTOPILOT_SPEEDUP,
+    VEHICLES,
+    AutopilotRunFailed,
+    fly_autopilot,
+)
+from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
 
 EXIT_BAD_INPUT = 2
 DEFAULT_SPEEDUP = 20.0
 DEFAULT_REPORT_DIR = "sitl_report"
-LOST_WINDOW_S = 100.0
 STARTUP_ALLOWANCE_S = 60.0       # wall seconds for two interpreters to start and find each other
-STOP_GRACE_S = 10.0
 
 
 class SitlTimeout(TimeoutError):
@@ -65,18 +72,6 @@ class Children:
     port: int
 
 
-def _python(module: str, *args) -> list[str]:
-    return [sys.executable, "-m", module, *map(str, args)]
-
-
-def _env() -> dict:
-    env = dict(os.environ)
-    env["MAVLINK20"] = "1"
-    here = str(Path(__file__).resolve().parent.parent)      # run from a checkout, too
-    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
-
-
 def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
           daemon_args=(), port: int | None = None) -> Children:
     """Write the configuration and the cue into ``report``, start the daemon, then the sim."""
@@ -90,31 +85,19 @@ def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
     port = port or free_udp_port()
     env = _env()
     daemon = subprocess.Popen(
-        _python("guidance.daemon_cli", "--mavlink", f"udpin:127.0.0.1:{port}", "--config", cfg_path,
-                "--cue", cue_path, "--tlog", report / "daemon.tlog",
-                "--record", report / "daemon.json", *daemon_args),
+        python_cmd("guidance.daemon_cli", "--mavlink", f"udpin:127.0.0.1:{port}", "--config",
+                   cfg_path, "--cue", cue_path, "--tlog", report / "daemon.tlog",
+                   "--record", report / "daemon.json", *daemon_args),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
         stderr=open(report / "daemon.log", "wb"), env=env)
     sim = subprocess.Popen(
-        _python("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--scenario",
-                cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
-                cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
-                STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
+        python_cmd("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--scenario",
+                   cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
+                   cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
+                   STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
         stderr=open(report / "sim.log", "wb"), env=env)
     return Children(sim, daemon, port)
-
-
-def stop_process(proc: subprocess.Popen, grace_s: float = STOP_GRACE_S) -> int:
-    """SIGTERM, then SIGKILL after ``grace_s``; the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(grace_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(grace_s)
-    return proc.returncode
 
 
 def _tail(path: Path, n: int = 5) -> str:
@@ -142,7 +125,8 @@ def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, 
     if daemon_code not in (0, -signal.SIGTERM):
         raise SitlFailed(f"the daemon exited with {daemon_code}: {_tail(report / 'daemon.log')}")
     summary = summarise(json.loads((report / "sim.json").read_text()),
-                        json.loads((report / "daemon.json").read_text()), speedup)
+                        json.loads((report / "daemon.json").read_text()), speedup,
+                        cfg.scenario.altitude_m)
     summary["wall_s"] = time.monotonic() - t0
     summary["report"] = str(report)
     (report / "summary.json").write_text(json.dumps(json_safe(summary), indent=1))
@@ -168,36 +152,27 @@ def _wait(kids: Children, report: Path, backstop: float, progress) -> None:
         time.sleep(0.2)
 
 
-def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
-    """The SPEC's summary keys (and more) from the sim's truth and the daemon's record."""
+def summarise(sim: dict, daemon: dict, speedup: float, mission_altitude_m: float | None = None,
+              vehicle: str = "sim") -> dict:
+    """The SPEC's summary keys (and more) from the sim's truth and the daemon's record; the
+    flight keys (``guidance.flight_metrics``) from the daemon's flight samples."""
     s, d = sim["summary"], daemon["summary"]
-    truth = {round(st["t_s"], 3): np.array(st["targets"])[:, :2] for st in sim["steps"]}
-    errs = []
-    for smp in daemon["samples"]:
-        t = round(smp["boot_s"], 3)
-        if t in truth:
-            errs.append(np.hypot(*(np.array(smp["means"]) - truth[t]).T))
-    per_target = np.mean(errs, axis=0) if errs else np.full(len(s["detections"]), np.nan)
-    end = s["t_s"]
-    last_seen = np.full(len(s["detections"]), -np.inf)
-    for f in sim["frames"]:
-        last_seen[np.array(f["detected"], dtype=bool)] = f["t_s"]
     link = d["link"]
+    fl = flight_metrics(daemon.get("flight", []), mission_altitude_m
+                        if mission_altitude_m is not None else float("nan"))
+    flown = {k: fl[k] for k in ("crashed", "altitude_dev_m_max", "airspeed_m_s_min",
+                                "airspeed_m_s_max", "roll_deg_max", "roll_err_deg_median",
+                                "roll_err_deg_p90", "energy_table_wh", "handover_t_s")}
     return {
+        "vehicle": vehicle, **flown, **tracking_metrics(sim, daemon),
         "duration_s": s["t_s"], "speedup": speedup, "energy_wh": s["energy_wh"],
-        "error_m_mean": float(np.mean(per_target)),
-        "observed_pct": s["observed_pct"],
         "commands_sent": d["commands_sent"], "plans": d["plans"],
         "plan_ms_median": d["plan_ms_median"], "deadline_misses": d["deadline_misses"],
         # beyond the SPEC's keys
-        "seed": s["seed"], "n_targets": len(s["detections"]),
-        "error_m_per_target": [float(e) for e in per_target],
-        "error_samples": len(errs),
-        "all_observed": bool(all(n > 0 for n in s["detections"])),
-        "lost_at_end": bool(np.any(last_seen < end - LOST_WINDOW_S)),
+        "seed": s["seed"],
         "plan_ms_max": d["plan_ms_max"], "plan_latency_s_median": d["plan_latency_s_median"],
         "plan_latency_s_max": d["plan_latency_s_max"], "plan_deadline_s": d["plan_deadline_s"],
-        "energy_reported_wh": d["energy_reported_wh"], "frames": s["frames"],
+        "energy_reported_wh": d["energy_reported_wh"],
         "frames_tracked": d["frames"], "loiter_entries": s["loiter_entries"],
         "sim_stalls": s["stalls"], "skipped_plans": d["skipped_plans"],
         "speedup_achieved": (s["t_s"] / s["flying_wall_s"]) if s.get("flying_wall_s") else None,
@@ -208,18 +183,19 @@ def summarise(sim: dict, daemon: dict, speedup: float) -> dict:
     }
 
 
-def plot(report: Path) -> Path:
+def plot(report: Path, truth: str = "sim.json") -> Path:
     """trajectory.png: map view (east right, north up) of the UAV, the targets and the looks."""
     from guidance import mapview
 
-    sim = json.loads((report / "sim.json").read_text())
+    sim = json.loads((report / truth).read_text())
     daemon = json.loads((report / "daemon.json").read_text())
     path = np.array(sim["path"])                           # (n, 3) t, north, east
     truth = np.array([st["targets"] for st in sim["steps"]])   # (n_steps, n_t, 4)
     est = [s["means"] for s in daemon["samples"]]
     looks = [(np.array(f["footprint_ne_m"]), any(f["detected"])) for f in sim["frames"]]
     s = sim["summary"]
-    title = (f"SITL seed {s['seed']}: {s['t_s']:.0f} s, {s['energy_wh']:.2f} Wh, observed "
+    energy = f", {s['energy_wh']:.2f} Wh" if s.get("energy_wh") is not None else ""
+    title = (f"SITL seed {s['seed']}: {s['t_s']:.0f} s{energy}, observed "
              + ", ".join(f"{p:.0f}" for p in s["observed_pct"]) + " %")
     return mapview.draw(report / "trajectory.png", path[:, 1:3], truth[:, :, :2], looks, title,
                         np.array(est)[:, :, :2] if est else None)
@@ -232,8 +208,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    "at 500 m, ratio 1:5, 400 s)")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
-    p.add_argument("--speedup", type=argtypes.positive_number, default=DEFAULT_SPEEDUP, metavar="X",
-                   help=f"vehicle time runs X times wall time (default {DEFAULT_SPEEDUP:g})")
+    p.add_argument("--speedup", type=argtypes.positive_number, metavar="X",
+                   help=f"vehicle time runs X times wall time (default {DEFAULT_SPEEDUP:g} for "
+                        f"the bundled vehicle, 10 for a SITL autopilot)")
     p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
                    help="vehicle seconds (default: the scenario's duration_s)")
     p.add_argument("--report", default=DEFAULT_REPORT_DIR, metavar="DIR",
@@ -243,6 +220,17 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--out", action="append", default=[], metavar="URL",
                    help="also send the sim's telemetry here, to watch in a ground station "
                         "(e.g. udpout:127.0.0.1:14551); repeatable")
+    p.add_argument("--vehicle", choices=VEHICLES, default="sim",
+                   help="sim: the bundled simulated vehicle (default); arduplane / px4: that "
+                        "autopilot's own SITL (with --ardupilot / --px4), a camera process "
+                        "and the daemon, as on a real aircraft")
+    p.add_argument("--ardupilot", metavar="PATH", help="the ArduPlane SITL binary "
+                   "(arduplane; its plane.parm beside it), for --vehicle arduplane")
+    p.add_argument("--px4", metavar="PATH", help="the PX4 SITL directory (bin/px4 and etc/), "
+                   "for --vehicle px4")
+    p.add_argument("--instance", type=argtypes.instance, default=0, metavar="N",
+                   help="the autopilot's instance number 0..9: its ports and scratch "
+                        "directory (default 0), so several can run side by side")
     return p
 
 
@@ -260,9 +248,20 @@ def resolve(scenario: str | None, duration_s: float | None) -> Config:
     return cfg
 
 
-def run(scenario: str | None, seed: int, speedup: float, duration_s: float | None,
-        report: str, as_json: bool, outs: tuple = ()) -> int:
+def run(scenario: str | None, seed: int, speedup: float | None, duration_s: float | None,
+        report: str, as_json: bool, outs: tuple = (), vehicle: str = "sim",
+        autopilot_path: str | None = None, instance: int = 0) -> int:
     """``guidance sitl`` with parsed arguments (also called by ``guidance.cli``)."""
+    if vehicle != "sim" and not autopilot_path:
+        flag = "--ardupilot" if vehicle == "arduplane" else "--px4"
+        print(f"guidance sitl: --vehicle {vehicle} needs {flag} PATH (the autopilot's SITL "
+              f"build; see the README's 'Real autopilots')", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if vehicle != "sim" and outs:
+        print("guidance sitl: --out is for the bundled vehicle; with a SITL autopilot point the "
+              "ground station at the autopilot's own ports", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    speedup = speedup or (DEFAULT_SPEEDUP if vehicle == "sim" else DEFAULT_AUTOPILOT_SPEEDUP)
     try:
         cfg = resolve(scenario, duration_s)
     except ConfigError as e:
@@ -276,15 +275,22 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
     print(f"sitl: {sc.n_targets} target(s) at {sc.altitude_m:g} m, ratio "
           f"{cfg.planner.lambda1:g}:{cfg.planner.lambda2:g}, {sc.duration_s:g} s at "
           f"{speedup:g}x, seed {seed}; report in {out}", file=sys.stderr)
+    progress = lambda line: print(f"  {line}", file=sys.stderr)      # noqa: E731
     try:
-        summary = fly(cfg, seed, speedup, out,
-                      progress=lambda line: print(f"  {line}", file=sys.stderr),
-                      sim_args=[a for o in outs for a in ("--out", o)])
-    except (SitlTimeout, SitlFailed) as e:
+        if vehicle == "sim":
+            summary = fly(cfg, seed, speedup, out, progress=progress,
+                          sim_args=[a for o in outs for a in ("--out", o)])
+        else:
+            summary = fly_autopilot(cfg, seed, vehicle, autopilot_path, out, speedup=speedup,
+                                    instance=instance, progress=progress)
+    except SitlBinaryMissing as e:
+        print(f"guidance sitl: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (SitlTimeout, SitlFailed, AutopilotRunFailed, SitlVehicleError) as e:
         print(f"guidance sitl: {e}", file=sys.stderr)
         return 1
     try:
-        png = plot(out)
+        png = plot(out, "sim.json" if vehicle == "sim" else "camera.json")
     except ImportError:
         png = None
         print("guidance sitl: matplotlib is not installed (pip install 'fovtrack[plots]'): no "
@@ -292,11 +298,17 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
     obs = ", ".join(f"{p:.0f}" for p in summary["observed_pct"])
     print(f"sitl: seed {seed}, {summary['duration_s']:.0f} s at {speedup:g}x in "
           f"{summary['wall_s']:.1f} s wall")
-    print(f"  energy          {summary['energy_wh']:.2f} Wh")
+    if vehicle != "sim":
+        print(f"  flight          {'CRASHED' if summary['crashed'] else 'no crash'}, altitude "
+              f"within {fmt(summary['altitude_dev_m_max'])} m, airspeed "
+              f"{fmt(summary['airspeed_m_s_min'])}-{fmt(summary['airspeed_m_s_max'])} m/s, roll "
+              f"error {fmt(summary['roll_err_deg_median'])} deg median")
+    print(f"  energy          {fmt(summary['energy_wh'], '.2f')} Wh (Table I over the flight: "
+          f"{fmt(summary['energy_table_wh'], '.2f')} Wh)")
     print(f"  location error  {summary['error_m_mean']:.1f} m mean")
     print(f"  observed        {obs} % of frames (per target)")
-    print(f"  plans           {summary['plans']}, {summary['plan_ms_median']:.2f} ms median, "
-          f"{summary['deadline_misses']} late (deadline {summary['plan_deadline_s']:g} s)")
+    print(f"  plans           {summary['plans']}, {fmt(summary['plan_ms_median'], '.2f')} ms "
+          f"median, {summary['deadline_misses']} late")
     print(f"  commands sent   {summary['commands_sent']}")
     print(f"  report          {out / 'summary.json'}"
           + (f", {png}" if png else "") + f", {out / 'daemon.tlog'}")
@@ -310,8 +322,9 @@ def run(scenario: str | None, seed: int, speedup: float, duration_s: float | Non
 
 def run_args(args) -> int:
     """``guidance sitl`` from parsed options (``add_arguments``)."""
+    path = args.ardupilot if args.vehicle == "arduplane" else args.px4
     return run(args.scenario, args.seed, args.speedup, args.duration, args.report, args.json,
-               tuple(args.out))
+               tuple(args.out), args.vehicle, path, args.instance)
 
 
 def main(argv: list[str] | None = None) -> int:

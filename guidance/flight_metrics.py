@@ -1,0 +1,132 @@
+"""How a MAVLink mission flew and tracked: the keys of ``guidance sitl``'s summary, pure.
+
+``tracking_metrics``: the tracking keys from the truth (the sim's or the camera's record:
+``steps`` every planning step with the targets, ``frames`` with the targets detected) and the
+daemon's estimates (its ``samples``, matched by vehicle boot time). ``flight_metrics``:
+
+from the daemon's flight samples (``Daemon.flight``: every 0.5 s of vehicle time while it
+streams setpoints, the commanded bank and airspeed beside the measured roll, airspeed,
+height above home and battery), over the mission window that starts at the handover (the
+first sample in the control mode):
+
+- ``altitude_dev_m_max``: the largest |height - mission altitude| from handover + ``settle_s``
+  (20 s) on;
+- ``airspeed_m_s_min`` / ``_max``, ``roll_deg_max`` (|roll|), over the window;
+- ``roll_err_deg_median`` / ``_p90``: |commanded bank - measured roll| while commanding;
+- ``energy_wh``: the vehicle's own battery (BATTERY_STATUS energy_consumed over the window,
+  else the integral of voltage x current), and ``energy_table_wh``: the paper's Table I
+  integrated over the flown airspeed and |roll|, so the two can be set side by side;
+- ``crashed``: the height fell below ``crash_height_m`` in the window (an autopilot's own
+  record, where one exists, is better: the launcher's ground-station trace).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from guidance.mission import LOST_WINDOW_S
+from guidance.models.fuel import FuelTable
+
+SETTLE_S = 20.0
+CRASH_HEIGHT_M = 5.0
+
+
+def tracking_metrics(truth: dict, daemon: dict,
+                     window_s: tuple[float, float] | None = None) -> dict:
+    """Error, observation and loss keys: ``error_m_mean`` (the time-average distance between
+    true and estimated positions, averaged over targets), ``observed_pct`` per target,
+    ``all_observed``, ``lost_at_end`` (some target unseen through the last 100 s); over the
+    whole record, or the vehicle boot times ``window_s`` = (start, end)."""
+    s = truth["summary"]
+    n = len(s["detections"])
+    lo, hi = window_s if window_s is not None else (-np.inf, np.inf)
+    st_t = np.array([st["t_s"] for st in truth["steps"]])
+    st_xy = np.array([np.array(st["targets"])[:, :2] for st in truth["steps"]]).reshape(-1, n, 2)
+    errs = []
+    for smp in daemon["samples"]:
+        t = smp["boot_s"]
+        if not (lo <= t <= hi) or len(st_t) < 1 or not st_t[0] - 1e-6 <= t <= st_t[-1] + 1e-6:
+            continue
+        # the truth at t: linear between the two steps around it (exact for constant
+        # velocity; the daemon's grid need not be the truth's)
+        j = int(np.argmin(np.abs(st_t - t)))
+        if abs(st_t[j] - t) <= 1e-6:
+            xy = st_xy[j]
+        else:
+            i = int(np.searchsorted(st_t, t))
+            w = (t - st_t[i - 1]) / (st_t[i] - st_t[i - 1])
+            xy = st_xy[i - 1] + w * (st_xy[i] - st_xy[i - 1])
+        errs.append(np.hypot(*(np.array(smp["means"]) - xy).T))
+    per_target = np.mean(errs, axis=0) if errs else np.full(n, np.nan)
+    frames = [f for f in truth["frames"] if lo <= f["t_s"] <= hi]
+    seen = np.array([f["detected"] for f in frames], dtype=bool).reshape(-1, n)
+    last_seen = np.full(n, -np.inf)
+    for f in frames:
+        last_seen[np.array(f["detected"], dtype=bool)] = f["t_s"]
+    end = min(hi, s["t_s"])
+    return {
+        "error_m_mean": float(np.mean(per_target)),
+        "observed_pct": (100.0 * seen.mean(axis=0)).tolist() if len(frames) else [0.0] * n,
+        "n_targets": n, "error_m_per_target": [float(e) for e in per_target],
+        "error_samples": len(errs), "all_observed": bool(seen.any(axis=0).all()),
+        "lost_at_end": bool(np.any(last_seen < end - LOST_WINDOW_S)),
+        "frames": len(frames),
+    }
+
+
+def _col(rows, key) -> np.ndarray:
+    return np.array([np.nan if r.get(key) is None else r[key] for r in rows], dtype=float)
+
+
+def flight_metrics(flight: list[dict], mission_altitude_m: float, *, settle_s: float = SETTLE_S,
+                   crash_height_m: float = CRASH_HEIGHT_M,
+                   fuel: FuelTable | None = None) -> dict:
+    """The flight keys (see the module) from ``Daemon.flight`` rows; None where no data."""
+    fuel = fuel or FuelTable.paper()
+    start = next((i for i, r in enumerate(flight) if r["commanding"]), None)
+    keys = ("altitude_dev_m_max", "airspeed_m_s_min", "airspeed_m_s_max", "roll_deg_max",
+            "roll_err_deg_median", "roll_err_deg_p90", "energy_wh", "energy_table_wh")
+    out: dict = dict.fromkeys(keys)
+    out["crashed"] = False
+    out["handover_t_s"] = None
+    if start is None:
+        return out
+    rows = flight[start:]
+    t = _col(rows, "t_s")
+    out["handover_t_s"] = float(t[0])
+    height, airspeed, roll = _col(rows, "height_m"), _col(rows, "airspeed_m_s"), \
+        _col(rows, "roll_rad")
+    settled = (t >= t[0] + settle_s) & np.isfinite(height)
+    if settled.any():
+        out["altitude_dev_m_max"] = float(np.max(np.abs(height[settled] - mission_altitude_m)))
+    if np.isfinite(height).any():
+        out["crashed"] = bool(np.nanmin(height) < crash_height_m)
+    if np.isfinite(airspeed).any():
+        out["airspeed_m_s_min"] = float(np.nanmin(airspeed))
+        out["airspeed_m_s_max"] = float(np.nanmax(airspeed))
+    if np.isfinite(roll).any():
+        out["roll_deg_max"] = float(np.degrees(np.nanmax(np.abs(roll))))
+    cmd = np.array([r["commanding"] for r in rows], dtype=bool)
+    err = np.abs(_col(rows, "bank_cmd_rad") - roll)[cmd & np.isfinite(roll)]
+    if err.size:
+        out["roll_err_deg_median"] = float(np.degrees(np.median(err)))
+        out["roll_err_deg_p90"] = float(np.degrees(np.percentile(err, 90)))
+    energy = _col(rows, "energy_wh")
+    power = _col(rows, "power_w")
+    if np.isfinite(energy).sum() >= 2:
+        e = energy[np.isfinite(energy)]
+        out["energy_wh"] = float(e[-1] - e[0])
+    elif np.isfinite(power).sum() >= 2:
+        ok = np.isfinite(power)
+        out["energy_wh"] = float(np.trapezoid(power[ok], t[ok]) / 3600.0)      # W s -> Wh
+    ok = np.isfinite(airspeed) & np.isfinite(roll)
+    if ok.sum() >= 2:
+        p = np.array([fuel.power_w(v, abs(r)) for v, r in zip(airspeed[ok], roll[ok], strict=True)])
+        out["energy_table_wh"] = float(np.trapezoid(p, t[ok]) / 3600.0)
+    return out
+
+
+def fmt(x: float | None, spec: str = ".1f") -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)

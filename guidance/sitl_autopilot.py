@@ -1,0 +1,282 @@
+"""``guidance sitl --vehicle arduplane|px4``: one mission on a real autopilot's SITL.
+
+Three processes, as on a real aircraft with a companion computer:
+
+1. the autopilot (``guidance.sitl_vehicles``: ArduPlane SITL or PX4 SITL with its SIH
+   airplane), started in ``report/autopilot`` with its own instance number, booted and taken
+   off to the scenario's altitude by a ground-station session that stays connected and
+   records what the autopilot reports (the independent record: crash, energy);
+2. the camera (``sim_vehicle.camera_node``): the simulated targets and camera, posed by the
+   autopilot's own telemetry, sending DETECTION_FRAME / DETECTION to the daemon on a UDP link
+   of its own (ArduPlane forwards no message it does not know); it writes the cue when it
+   places the targets around the aircraft, and the truth when it ends;
+3. the daemon (``guidance --mavlink <the autopilot's companion port> --camera ...``), which
+   asks for GUIDED / OFFBOARD itself and flies the mission.
+
+The mission lasts ``scenario.duration_s`` of vehicle time from the handover (the moment the
+ground-station trace shows the autopilot in the daemon's control mode); then the camera is
+stopped (it writes the truth), the daemon is stopped, the autopilot sent home (RTL) and
+stopped. The metrics cover that window. ``AutopilotRun`` is the
+same sequence in steps, for tests that break it on purpose (kill the daemon, switch to
+LOITER, SIGSTOP the autopilot).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+from pathlib import Path
+
+import yaml
+
+from bridge.link import free_udp_port
+from guidance.argtypes import json_safe
+from guidance.children import child_env, python_cmd, stop_process
+from guidance.config import Config, with_overrides
+from guidance.flight_metrics import flight_metrics, fmt, tracking_metrics
+from guidance.sitl_vehicles import SitlVehicle
+from guidance.sitl_vehicles.arduplane import ArduPlaneSitl
+from guidance.sitl_vehicles.px4 import Px4Sitl
+
+VEHICLES = ("sim", "arduplane", "px4")
+PROFILE = {"arduplane": "ardupilot", "px4": "px4"}
+DEFAULT_AUTOPILOT_SPEEDUP = 10.0  # ArduPlane is exact at 10x; PX4's lockstep gives about 8.7x
+CUE_WAIT_S = 60.0                 # wall seconds for the camera to place the targets
+HANDOVER_WAIT_S = 60.0            # wall seconds for the daemon to start and take control
+CONTROL_MODE = {"arduplane": "GUIDED", "px4": "OFFBOARD"}
+# PX4's SIH airplane (airframe 10041: 0.3 kg, 6 N of thrust) cannot fly the paper's 16-25 m/s:
+# at full throttle it holds about 13.5 m/s level (FW_AIRSPD_MIN 10, TRIM 15, MAX 20 in its
+# parameters). Its missions fly its own envelope, 10-13 m/s, with PX4 told the same.
+AIRFRAME_ENVELOPE = {
+    "px4": {"uav.min_speed_m_s": 10.0, "uav.max_speed_m_s": 13.0,
+            "uav.initial_speed_m_s": 12.0},
+}
+PX4_PARAMS = {"FW_AIRSPD_TRIM": 12.0, "FW_AIRSPD_MAX": 13.0}
+
+
+def airframe_config(cfg: Config, vehicle: str) -> Config:
+    """``cfg`` with the speed envelope of the airframe ``vehicle`` flies (see above)."""
+    env = AIRFRAME_ENVELOPE.get(vehicle)
+    return cfg if env is None else with_overrides(cfg, env)
+CRASH_HEIGHT_M = 5.0
+
+
+class AutopilotRunFailed(RuntimeError):
+    """A process of the run failed; the message says which and has its log's tail."""
+
+
+def make_vehicle(name: str, path: str | Path, workdir: Path, instance: int,
+                 speedup: float) -> SitlVehicle:
+    """The launcher for ``name`` from the user's path: the ``arduplane`` binary (its
+    ``plane.parm`` beside it), or PX4's directory (``bin/px4`` and ``etc/``)."""
+    if name == "arduplane":
+        binary = Path(path)
+        return ArduPlaneSitl(binary, binary.parent / "plane.parm", workdir, instance,
+                             speedup=speedup)
+    if name == "px4":
+        return Px4Sitl(path, workdir, instance, speed_factor=speedup, params=PX4_PARAMS)
+    raise ValueError(f"vehicle must be arduplane or px4, got {name!r}")
+
+
+def _tail(path: Path, n: int = 4) -> str:
+    try:
+        return " | ".join(path.read_text(errors="replace").strip().splitlines()[-n:])
+    except OSError:
+        return "(no log)"
+
+
+class AutopilotRun:
+    """One mission on a SITL autopilot, step by step (see the module)."""
+
+    def __init__(self, cfg: Config, seed: int, vehicle: str, path: str | Path, report: Path,
+                 *, instance: int = 0, speedup: float | None = None):
+        self.cfg, self.seed, self.name = airframe_config(cfg, vehicle), seed, vehicle
+        self.report = Path(report)
+        self.speedup = speedup or DEFAULT_AUTOPILOT_SPEEDUP
+        self.vehicle = make_vehicle(vehicle, path, self.report / "autopilot", instance,
+                                    self.speedup)
+        self.report.mkdir(parents=True, exist_ok=True)
+        self._python = python_cmd
+        self._env = child_env()
+        self.camera: subprocess.Popen | None = None
+        self.daemons: list[subprocess.Popen] = []
+        self.camera_port: int | None = None
+        self.t_takeoff_s: float | None = None
+        self.t_handover_s: float | None = None    # vehicle (boot) time of the first handover
+
+    # ---- the steps ----------------------------------------------------------------------
+    def takeoff(self) -> None:
+        u = self.cfg.uav
+        self.vehicle.start()
+        self.t_takeoff_s = self.vehicle.takeoff(
+            self.cfg.scenario.altitude_m, airspeed_min_m_s=u.min_speed_m_s,
+            airspeed_max_m_s=u.max_speed_m_s, cruise_m_s=u.initial_speed_m_s) \
+            if self.name == "arduplane" else self.vehicle.takeoff(self.cfg.scenario.altitude_m)
+
+    def start_camera(self) -> None:
+        r = self.report
+        (r / "config.yaml").write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
+        self.camera_port = free_udp_port()
+        self.camera = subprocess.Popen(
+            self._python("sim_vehicle.camera_node", "--pose", self.vehicle.pose_url, "--to",
+                         f"udpout:127.0.0.1:{self.camera_port}", "--scenario",
+                         r / "config.yaml", "--seed", self.seed, "--cue-out", r / "cue.yaml",
+                         "--record", r / "camera.json"),
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=open(r / "camera.log", "wb"), env=self._env)
+        deadline = time.monotonic() + CUE_WAIT_S
+        while not (r / "cue.yaml").exists():
+            if self.camera.poll() is not None:
+                raise AutopilotRunFailed(f"the camera exited with {self.camera.returncode}: "
+                                         f"{_tail(r / 'camera.log')}")
+            if time.monotonic() > deadline:
+                raise AutopilotRunFailed(f"the camera placed no targets within {CUE_WAIT_S:g} "
+                                         f"s: {_tail(r / 'camera.log')}")
+            time.sleep(0.1)
+
+    def start_daemon(self, *extra) -> subprocess.Popen:
+        r, n = self.report, len(self.daemons)
+        suffix = "" if n == 0 else f".{n + 1}"
+        d = subprocess.Popen(
+            self._python("guidance.daemon_cli", "--mavlink", self.vehicle.daemon_url,
+                         "--camera", f"udpin:127.0.0.1:{self.camera_port}", "--autopilot",
+                         PROFILE[self.name], "--target-system", self.vehicle.gcs.target_system,
+                         "--config", r / "config.yaml", "--cue", r / "cue.yaml",
+                         "--tlog", r / f"daemon{suffix}.tlog",
+                         "--record", r / f"daemon{suffix}.json", *extra),
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=open(r / f"daemon{suffix}.log", "wb"), env=self._env)
+        self.daemons.append(d)
+        return d
+
+    def kill_daemon(self) -> None:
+        """SIGKILL the newest daemon (no goodbye: the autopilot's failsafe must act)."""
+        d = self.daemons[-1]
+        d.kill()
+        d.wait(10)
+
+    def check_alive(self) -> None:
+        why = self.vehicle.alive()
+        if why is not None:
+            raise AutopilotRunFailed(why)
+        if self.camera is not None and self.camera.poll() not in (None, 0):
+            raise AutopilotRunFailed(f"the camera exited with {self.camera.returncode}: "
+                                     f"{_tail(self.report / 'camera.log')}")
+
+    def in_control_mode(self) -> bool:
+        """The ground-station trace shows the autopilot in the daemon's control mode."""
+        return self.vehicle.mode_name() == CONTROL_MODE[self.name]
+
+    def wait_handover(self, backstop_s: float = HANDOVER_WAIT_S) -> float:
+        """Until the autopilot is in GUIDED / OFFBOARD; its vehicle time then."""
+        deadline = time.monotonic() + backstop_s
+        while not self.in_control_mode():
+            self.check_alive()
+            if self.daemons and self.daemons[-1].poll() is not None:
+                raise AutopilotRunFailed(f"the daemon exited with {self.daemons[-1].returncode}"
+                                         f": {_tail(self.report / 'daemon.log')}")
+            if time.monotonic() > deadline:
+                raise AutopilotRunFailed(f"the autopilot was not in {CONTROL_MODE[self.name]} "
+                                         f"{backstop_s:g} s after the daemon started (it is in "
+                                         f"{self.vehicle.mode_name()}); logs in {self.report}")
+            time.sleep(0.1)
+        t = self.vehicle.gcs.state().t_s
+        if self.t_handover_s is None:
+            self.t_handover_s = t
+        return t
+
+    def fly_for(self, vehicle_s: float, progress=None, every_s: float = 50.0) -> None:
+        """Let ``vehicle_s`` of vehicle time pass (the autopilot's clock), checking that every
+        process lives; progress lines every ``every_s`` vehicle seconds."""
+        g = self.vehicle.gcs
+        t_end = g.state().t_s + vehicle_s
+        deadline = time.monotonic() + 30.0 + 3.0 * vehicle_s / self.speedup
+        next_line = g.state().t_s + every_s
+        while (st := g.state()).t_s < t_end:
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise AutopilotRunFailed(f"{vehicle_s:g} s of vehicle time did not pass within "
+                                         f"{deadline:.0f} s of wall time; logs in {self.report}")
+            if progress is not None and st.t_s >= next_line:
+                next_line += every_s
+                progress(f"t={st.t_s - (self.t_handover_s or st.t_s):.0f} s: "
+                         f"{self.vehicle.mode_name()}, {fmt(st.altitude_m, '.0f')} m, "
+                         f"{fmt(st.airspeed_m_s)} m/s, roll "
+                         f"{fmt(None if st.roll_rad is None else math.degrees(st.roll_rad))} deg")
+            time.sleep(0.1)
+
+    def stop_camera(self) -> None:
+        """SIGTERM: the camera writes its record and exits."""
+        if self.camera is not None and self.camera.poll() is None:
+            stop_process(self.camera)
+
+    def close(self) -> None:
+        """Stop the daemons, send the aircraft home, stop the camera and the autopilot."""
+        for d in self.daemons:
+            stop_process(d)
+        try:
+            if self.vehicle.alive() is None and self.vehicle.gcs is not None:
+                self.vehicle.rtl()
+        except Exception as e:                        # noqa: BLE001 - going home is best effort
+            (self.report / "rtl.log").write_text(f"RTL failed: {e}\n")
+        self.stop_camera()
+        self.trace = [] if self.vehicle.gcs is None else self.vehicle.gcs.trace()
+        self.vehicle.stop()
+
+    # ---- the record ---------------------------------------------------------------------
+    def summary(self) -> dict:
+        """``guidance sitl``'s summary: the tracking keys from the camera's truth and the
+        first daemon's estimates, the flight keys from the daemon's flight samples, crash and
+        energy from the autopilot's own record (the ground-station trace)."""
+        r = self.report
+        cam = json.loads((r / "camera.json").read_text())
+        daemon = json.loads((r / "daemon.json").read_text())
+        d = daemon["summary"]
+        t0 = self.t_handover_s                            # vehicle boot time
+        t1 = None if t0 is None else t0 + self.cfg.scenario.duration_s
+        window = [f for f in daemon.get("flight", []) if t0 is None or t0 <= f["boot_s"] <= t1]
+        fl = flight_metrics(window, self.cfg.scenario.altitude_m)
+        trace = [s for s in getattr(self, "trace", []) if t0 is None or t0 <= s.t_s <= t1]
+        heights = [s.altitude_m for s in trace if s.altitude_m is not None]
+        energy = [s.energy_wh for s in trace if getattr(s, "energy_wh", None) is not None]
+        out = tracking_metrics(cam, daemon, window_s=None if t0 is None else (t0, t1))
+        out.update({
+            "vehicle": self.name, "speedup": self.speedup, "seed": self.seed,
+            "crashed": bool(fl["crashed"] or (heights and min(heights) < CRASH_HEIGHT_M)),
+            "altitude_dev_m_max": fl["altitude_dev_m_max"],
+            "airspeed_m_s_min": fl["airspeed_m_s_min"], "airspeed_m_s_max": fl["airspeed_m_s_max"],
+            "roll_deg_max": fl["roll_deg_max"], "roll_err_deg_median": fl["roll_err_deg_median"],
+            "roll_err_deg_p90": fl["roll_err_deg_p90"],
+            "energy_wh": (energy[-1] - energy[0]) if len(energy) >= 2 else fl["energy_wh"],
+            "energy_table_wh": fl["energy_table_wh"],
+            "handover_t_s": t0, "height_m_min": min(heights) if heights else None,
+            "commands_sent": d["commands_sent"], "plans": d["plans"],
+            "plan_ms_median": d["plan_ms_median"], "deadline_misses": d["deadline_misses"],
+            "handover": d.get("handover"), "position_source": d.get("position_source"),
+            "stale_events": d["stale_events"], "daemons": len(self.daemons),
+        })
+        return out
+
+
+def fly_autopilot(cfg: Config, seed: int, vehicle: str, path: str | Path, report: Path, *,
+                  speedup: float | None = None, instance: int = 0, progress=None) -> dict:
+    """One mission (see the module): take off, camera, daemon, ``duration_s``, home; the
+    summary, also written to ``report/summary.json``."""
+    t0 = time.monotonic()
+    run = AutopilotRun(cfg, seed, vehicle, path, report, instance=instance, speedup=speedup)
+    try:
+        run.takeoff()
+        run.start_camera()
+        run.start_daemon()
+        run.wait_handover()
+        run.fly_for(cfg.scenario.duration_s, progress)
+        run.stop_camera()
+    finally:
+        run.close()
+    summary = run.summary()
+    summary["wall_s"] = time.monotonic() - t0
+    summary["report"] = str(report)
+    Path(report, "summary.json").write_text(json.dumps(json_safe(summary), indent=1))
+    return summary
