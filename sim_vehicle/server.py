@@ -15,10 +15,11 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt``:
 Commands from any output are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG with a COMMAND_ACK
 for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTERVAL,
 DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
-anything else UNSUPPORTED). Ground-station handshakes: PARAM_REQUEST_LIST / _READ / PARAM_SET
-are answered from a small read-only parameter table, the mission protocol with an empty
-mission. A field that is NaN or out of range (``bridge.fields.FieldError``) drops its message and
-is counted; with a signing key, the links drop and count unsigned and badly signed frames.
+COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED). Ground-station handshakes:
+PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small read-only parameter table, the
+mission protocol with an empty mission. A field that is NaN or out of range
+(``bridge.fields.FieldError``) drops its message and is counted; with a signing key, the links
+drop and count unsigned and badly signed frames.
 
 Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
 arrives (a daemon or a ground station), so a slow-starting daemon does not miss the start of
@@ -42,7 +43,7 @@ from bridge import codec, detections, fields, profiles
 from bridge.link import Link
 from bridge.signing import Signing
 from guidance.config import Config
-from guidance.thrust import ThrustModel
+from guidance.models.fuel import FuelTable
 from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, SimWorld
 
 log = logging.getLogger("sim-vehicle")
@@ -118,8 +119,7 @@ class SimServer:
         self.settings = settings = settings or SimSettings()
         self.clock = clock
         self.world = SimWorld(cfg, seed)
-        self.autopilot = Autopilot(cfg, ThrustModel.from_config(cfg),
-                                   attitude_timeout_s=settings.attitude_timeout_s,
+        self.autopilot = Autopilot(cfg, attitude_timeout_s=settings.attitude_timeout_s,
                                    loiter_bank_rad=math.radians(settings.loiter_bank_deg))
         self.origin = fields.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
                                       cfg.origin.alt_amsl_m)
@@ -129,7 +129,9 @@ class SimServer:
         self.links: list[Link] = []
         self.cameras: list[Link] = []
         self.params = self._param_table()
-        self._throttle = ThrustModel.from_config(cfg).trim(self.world.uav.speed_m_s)
+        self._throttle = 0.0
+        self._full_power_w = FuelTable.paper().power_w(cfg.uav.max_speed_m_s,
+                                                       cfg.uav.max_bank_rad)
         self._accel = 0.0
         self._stop = False
         self._peers: set = set()
@@ -248,7 +250,7 @@ class SimServer:
                                          "targets": w.targets.tolist()})
         if w.tick % RECORD_PATH_EVERY_TICKS == 0:
             self.record["path"].append([t, w.uav.north_m, w.uav.east_m])
-        accel, bank, changed = ap.control(t, w.uav.speed_m_s)
+        accel, bank, changed = ap.control(t, w.uav.speed_m_s, w.dt_s)
         if changed:
             if ap.loitering:
                 why = "LOITER mode" if ap.mode == LOITER else \
@@ -258,7 +260,8 @@ class SimServer:
             else:
                 log.info("t=%.2f s: attitude targets again, leaving the loiter", t)
         self._accel = accel
-        self._throttle = ap.throttle_now(accel, w.uav.speed_m_s)
+        # VFR_HUD's throttle: the power drawn as a share of the envelope's most (no engine)
+        self._throttle = min(w.power_w(bank) / self._full_power_w, 1.0)
         w.advance(accel, bank)
         self.counters.ticks += 1
         if w.t_s - self._last_progress_s >= self.settings.progress_every_s - 1e-9:
@@ -357,15 +360,13 @@ class SimServer:
                 _bump(self.counters.ignored, mtype)
                 return
             axes = profiles.arduplane_axes(value.type_mask)
-            self.autopilot.on_target(self.world.t_s, value.roll_rad, value.thrust_norm,
-                                     axes.roll, axes.throttle)
+            self.autopilot.on_target(self.world.t_s, value.roll_rad, axes.roll, axes.throttle)
         elif mtype == "COMMAND_LONG":
             if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
                 self._command(value, src, link)
         elif mtype == "COMMAND_INT":
-            _bump(self.counters.commands, msg.command)
-            link.send(codec.encode_command_ack(msg.command, codec.MAV_RESULT_UNSUPPORTED,
-                                               target_system=src[0], target_component=src[1]))
+            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
+                self._command_int(value, src, link)
         elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             _bump(self.counters.handshakes, mtype)
             self._params(msg, mtype, link)
@@ -413,7 +414,8 @@ class SimServer:
             else:
                 res = codec.MAV_RESULT_DENIED
         elif cmd.command in (codec.MAV_CMD_GUIDED_CHANGE_SPEED, codec.MAV_CMD_DO_CHANGE_SPEED):
-            ok = math.isfinite(p[1]) and self.autopilot.set_speed(p[1])
+            slew = p[2] if cmd.command == codec.MAV_CMD_GUIDED_CHANGE_SPEED else 0.0
+            ok = math.isfinite(p[1]) and self.autopilot.set_speed(p[1], slew)
             res = codec.MAV_RESULT_ACCEPTED if ok else codec.MAV_RESULT_DENIED
         elif cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
             res = codec.MAV_RESULT_ACCEPTED if p[0] == 1 else codec.MAV_RESULT_DENIED  # flying
@@ -421,6 +423,21 @@ class SimServer:
                                            target_component=src[1]))
         for m in extra:
             link.send(m)
+
+    def _command_int(self, cmd: codec.CommandInt, src: tuple[int, int], link: Link) -> None:
+        """COMMAND_INT: MAV_CMD_GUIDED_CHANGE_ALTITUDE (above home); anything else UNSUPPORTED."""
+        _bump(self.counters.commands, cmd.command)
+        res = codec.MAV_RESULT_UNSUPPORTED
+        if cmd.command == codec.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
+            ok = cmd.frame == codec.MAV_FRAME_GLOBAL_RELATIVE_ALT \
+                and self.autopilot.set_altitude(cmd.z)
+            if not ok:
+                log.info("t=%.2f s: refused CHANGE_ALTITUDE to %.1f m (frame %d): this sim "
+                         "flies at %.1f m above home, in GUIDED", self.world.t_s, cmd.z,
+                         cmd.frame, self.world.altitude_m)
+            res = codec.MAV_RESULT_ACCEPTED if ok else codec.MAV_RESULT_DENIED
+        link.send(codec.encode_command_ack(cmd.command, res, target_system=src[0],
+                                           target_component=src[1]))
 
     def _param_table(self) -> dict[str, float]:
         u = self.cfg.uav
@@ -463,6 +480,7 @@ class SimServer:
             "energy_wh": w.battery.energy_wh, "frames": w.frames,
             "detections": w.detections.tolist(), "observed_pct": w.observed_pct,
             "loiter_entries": ap.loiter_entries, "targets_accepted": ap.targets_accepted,
+            "throttle_offered": ap.throttle_offered,
             "targets_ignored": ap.targets_ignored, "mode": ap.mode,
             "ticks": c.ticks, "stalls": c.stalls, "max_lag_s": c.max_lag_s,
             "flying_wall_s": self.flying_wall_s,

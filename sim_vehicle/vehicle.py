@@ -9,17 +9,24 @@ random draws come from one ``numpy.random.Generator`` seeded like ``run_mission`
 scenario first, then each frame's, so ``(config, seed)`` gives the same targets, tracks and
 measurement noise in both.
 
-``Autopilot`` is what an ArduPlane in GUIDED does with SET_ATTITUDE_TARGET (AUTOPILOTS.md):
-roll from the quaternion (clamped to the bank limit) and throttle from ``thrust`` when the
-type_mask says so (read as ArduPlane reads it, ``bridge.profiles.arduplane_axes``), the thrust
-turned into a forward acceleration by the inverse of ``guidance.thrust.ThrustModel``; each
-target held for at most ``attitude_timeout_s`` (3 s) of vehicle time, then a loiter: a constant
-bank circle at the loiter bank, holding speed, until targets come back.
+``Autopilot`` is what an ArduPlane in GUIDED does with the daemon's messages (AUTOPILOTS.md,
+the ArduPlane SITL README): roll from SET_ATTITUDE_TARGET's quaternion when the type_mask says
+so (read as ArduPlane reads it, ``bridge.profiles.arduplane_axes``; clamped to the bank limit),
+held for at most ``attitude_timeout_s`` (3 s) of vehicle time, then a loiter (a constant bank
+circle) until targets come back. Speed and height are its own: it never takes ``thrust`` (as an
+ArduPlane whose TRIM_THROTTLE leaves the message's throttle unused), and holds the airspeed of
+MAV_CMD_GUIDED_CHANGE_SPEED, slewed at the command's rate (ArduPlane's 10 m/s^2 when it gives
+none), through a dead time ``speed_delay_s`` and a first-order response of time constant
+``speed_tau_s``, as ArduPlane SITL's TECS was measured to answer it (18 -> 24 and 24 -> 17 m/s
+steps, wings level and in +-25 deg reversals: delay 0.55-0.7 s, time constant 4.1-5.1 s).
+The world flies at the scenario's altitude; MAV_CMD_GUIDED_CHANGE_ALTITUDE to that height is
+accepted, to another refused (this sim has no height dynamics).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,14 +34,16 @@ import numpy as np
 from guidance.config import Config, whole_ticks
 from guidance.cue import Prior
 from guidance.models.fuel import FuelTable
-from guidance.thrust import ThrustModel
 from guidance.tracker import Frame
 from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
 
 PHYSICS_DT_S = 0.02                    # 50 Hz of vehicle time
 ATTITUDE_TIMEOUT_S = 3.0               # ArduPlane's guided attitude timeout
 LOITER_BANK_DEG = 20.0
-SPEED_HOLD_TAU_S = 2.0                 # loiter: accel = (V_target - V) / tau, clipped
+SPEED_TAU_S = 4.5                      # first-order airspeed response (ArduPlane SITL: 4.1-5.1 s)
+SPEED_DELAY_S = 0.6                    # ... after a dead time (ArduPlane SITL: 0.55-0.7 s)
+DEFAULT_SLEW_M_S2 = 10.0               # ArduPlane's slew when CHANGE_SPEED gives none
+ALTITUDE_TOL_M = 1.0                   # CHANGE_ALTITUDE accepted this close to the world's
 PACK_VOLTAGE_V = 14.8                  # 4S LiPo, nominal, held fixed (SPEC)
 PACK_CAPACITY_MAH = 5000.0
 
@@ -139,66 +148,83 @@ GUIDED, LOITER = "GUIDED", "LOITER"
 
 @dataclass
 class Autopilot:
-    """GUIDED attitude targets with the 3 s timeout and a constant-bank loiter after it."""
+    """GUIDED: roll targets with the 3 s timeout and a loiter after it; speed and height held
+    by the vehicle's own loops (see the module)."""
 
     cfg: Config
-    thrust: ThrustModel
     attitude_timeout_s: float = ATTITUDE_TIMEOUT_S
     loiter_bank_rad: float = math.radians(LOITER_BANK_DEG)
+    speed_tau_s: float = SPEED_TAU_S
+    speed_delay_s: float = SPEED_DELAY_S
     mode: str = GUIDED
     last_target_s: float = 0.0         # the boot counts as a target: 3 s to get the first
     bank_rad: float | None = None      # the held target (None: none yet, fly level)
-    thrust_norm: float | None = None   # None: the message did not give throttle
-    speed_target_m_s: float | None = None
+    speed_target_m_s: float | None = None    # commanded; None: hold the speed it has
+    speed_slew_m_s2: float = DEFAULT_SLEW_M_S2
+    speed_ramp_m_s: float | None = None      # the slewed target
+    _ramp_history: deque = field(default_factory=deque, repr=False)   # (t_s, ramp) delayed
     loitering: bool = False
     loiter_entries: int = 0
     targets_accepted: int = 0
     targets_ignored: int = 0           # while in LOITER mode
-    loiter_speed_m_s: float = 0.0      # the speed held in a loiter without a speed target
+    throttle_offered: int = 0          # targets that asked for their thrust (never taken)
 
-    def on_target(self, t_s: float, roll_rad: float, thrust_norm: float,
-                  takes_roll: bool, takes_throttle: bool) -> bool:
+    def on_target(self, t_s: float, roll_rad: float, takes_roll: bool,
+                  takes_throttle: bool) -> bool:
         """A SET_ATTITUDE_TARGET (already decoded and range-checked) at vehicle time t_s."""
         if self.mode != GUIDED:
             self.targets_ignored += 1
             return False
         lim = self.cfg.uav.max_bank_rad
         self.bank_rad = min(max(roll_rad, -lim), lim) if takes_roll else 0.0
-        self.thrust_norm = thrust_norm if takes_throttle else None
+        self.throttle_offered += bool(takes_throttle)
         self.last_target_s = t_s
         self.targets_accepted += 1
         return True
 
-    def set_speed(self, speed_m_s: float) -> bool:
+    def set_speed(self, speed_m_s: float, slew_m_s2: float = 0.0) -> bool:
+        """MAV_CMD_GUIDED_CHANGE_SPEED: refused outside GUIDED and outside the speed limits."""
         u = self.cfg.uav
-        if not u.min_speed_m_s <= speed_m_s <= u.max_speed_m_s:
+        if self.mode != GUIDED or not u.min_speed_m_s <= speed_m_s <= u.max_speed_m_s:
             return False
         self.speed_target_m_s = speed_m_s
+        self.speed_slew_m_s2 = abs(slew_m_s2) if slew_m_s2 and math.isfinite(slew_m_s2) \
+            else DEFAULT_SLEW_M_S2
         return True
 
-    def _hold_speed(self, speed_m_s: float, target_m_s: float | None) -> float:
-        if target_m_s is None:
-            return 0.0
-        a_max = self.cfg.uav.max_accel_m_s2
-        return min(max((target_m_s - speed_m_s) / SPEED_HOLD_TAU_S, -a_max), a_max)
+    def set_altitude(self, height_m: float) -> bool:
+        """MAV_CMD_GUIDED_CHANGE_ALTITUDE: only the world's own height (see the module)."""
+        return self.mode == GUIDED and abs(height_m - self.cfg.scenario.altitude_m) \
+            <= ALTITUDE_TOL_M
 
-    def control(self, t_s: float, speed_m_s: float) -> tuple[float, float, bool]:
-        """(accel_m_s2, bank_rad, entered_or_left_loiter) for the tick starting at t_s."""
+    def _hold_speed(self, t_s: float, speed_m_s: float, dt_s: float) -> float:
+        """accel = clip((V_ramp(t - delay) - V) / tau, +-a_max), V_ramp slewing to the target."""
+        if self.speed_target_m_s is None:
+            return 0.0
+        ramp = speed_m_s if self.speed_ramp_m_s is None else self.speed_ramp_m_s
+        step = self.speed_slew_m_s2 * dt_s
+        ramp += min(max(self.speed_target_m_s - ramp, -step), step)
+        self.speed_ramp_m_s = ramp
+        h = self._ramp_history
+        h.append((t_s, ramp))
+        while len(h) > 1 and h[1][0] <= t_s - self.speed_delay_s + 1e-9:
+            h.popleft()
+        delayed = h[0][1] if h[0][0] <= t_s - self.speed_delay_s + 1e-9 else speed_m_s
+        a_max = self.cfg.uav.max_accel_m_s2
+        return min(max((delayed - speed_m_s) / self.speed_tau_s, -a_max), a_max)
+
+    def control(self, t_s: float, speed_m_s: float, dt_s: float) -> tuple[float, float, bool]:
+        """(accel_m_s2, bank_rad, entered_or_left_loiter) for the tick [t_s, t_s + dt_s)."""
         loiter = self.mode == LOITER or t_s - self.last_target_s > self.attitude_timeout_s
         changed = loiter != self.loitering
         if changed and loiter:
             self.loiter_entries += 1
-            self.loiter_speed_m_s = speed_m_s
+            if self.speed_target_m_s is None:
+                self.speed_target_m_s = speed_m_s        # a loiter holds the speed it had
         self.loitering = loiter
+        accel = self._hold_speed(t_s, speed_m_s, dt_s)
         if loiter:
-            target = self.speed_target_m_s or self.loiter_speed_m_s
-            return self._hold_speed(speed_m_s, target), self.loiter_bank_rad, changed
+            return accel, self.loiter_bank_rad, changed
         if self.bank_rad is None:
-            return 0.0, 0.0, changed                          # no target yet: level, hold
-        if self.thrust_norm is None:
-            return self._hold_speed(speed_m_s, self.speed_target_m_s), self.bank_rad, changed
-        return self.thrust.accel(self.thrust_norm, speed_m_s), self.bank_rad, changed
-
-    def throttle_now(self, accel_m_s2: float, speed_m_s: float) -> float:
-        """The throttle the vehicle reports (VFR_HUD): the model's for the applied accel."""
-        return self.thrust.throttle(accel_m_s2, speed_m_s)
+            return accel, 0.0, changed                    # no target yet: level
+        return accel, self.bank_rad, changed

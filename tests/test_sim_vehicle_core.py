@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from guidance.config import config_from_dict
-from guidance.thrust import ThrustModel
 from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, Battery, SimWorld
 
 pytestmark = pytest.mark.unit
@@ -21,43 +20,75 @@ def cfg():
 
 @pytest.fixture
 def ap(cfg):
-    return Autopilot(cfg, ThrustModel.from_config(cfg))
+    return Autopilot(cfg)
+
+
+DT = 0.02
 
 
 def test_level_and_holding_before_the_first_target(ap):
-    assert ap.control(0.5, 20.0) == (0.0, 0.0, False)
+    assert ap.control(0.5, 20.0, DT) == (0.0, 0.0, False)
 
 
 def test_target_held_for_three_seconds_then_loiter(ap):
-    thrust = ap.thrust.throttle(1.5, 20.0)
-    ap.on_target(10.0, 0.3, thrust, takes_roll=True, takes_throttle=True)
-    accel, bank, changed = ap.control(12.99, 20.0)
-    assert bank == 0.3 and accel == pytest.approx(1.5) and not changed
-    assert ap.control(13.0, 20.0)[1] == 0.3                     # exactly 3 s: still held
-    accel, bank, changed = ap.control(13.02, 21.0)
+    ap.on_target(10.0, 0.3, takes_roll=True, takes_throttle=False)
+    accel, bank, changed = ap.control(12.99, 20.0, DT)
+    assert bank == 0.3 and accel == 0.0 and not changed          # no speed target: hold
+    assert ap.control(13.0, 20.0, DT)[1] == 0.3                  # exactly 3 s: still held
+    accel, bank, changed = ap.control(13.02, 21.0, DT)
     assert changed and ap.loitering and bank == pytest.approx(math.radians(20.0))
     assert accel == 0.0 and ap.loiter_entries == 1              # holds the speed it had
-    accel, _, _ = ap.control(14.0, 20.0)
+    accel, _, _ = ap.control(14.0, 20.0, DT)
     assert accel > 0.0                                          # back towards 21 m/s
-    ap.on_target(20.0, -0.2, thrust, takes_roll=True, takes_throttle=True)
-    _, bank, changed = ap.control(20.0, 20.0)
+    ap.on_target(20.0, -0.2, takes_roll=True, takes_throttle=False)
+    _, bank, changed = ap.control(20.0, 20.0, DT)
     assert changed and not ap.loitering and bank == -0.2
 
 
-def test_bank_clamped_and_axes_obeyed(ap, cfg):
-    ap.on_target(1.0, 1.2, 0.9, takes_roll=True, takes_throttle=True)
-    assert ap.control(1.0, 20.0)[1] == pytest.approx(cfg.uav.max_bank_rad)
-    ap.on_target(2.0, 0.3, 0.9, takes_roll=False, takes_throttle=False)
-    accel, bank, _ = ap.control(2.0, 20.0)
-    assert bank == 0.0 and accel == 0.0                         # roll and throttle not given
+def test_bank_clamped_axes_obeyed_and_thrust_never_taken(ap, cfg):
+    ap.on_target(1.0, 1.2, takes_roll=True, takes_throttle=True)
+    assert ap.control(1.0, 20.0, DT) == (0.0, pytest.approx(cfg.uav.max_bank_rad), False)
+    assert ap.throttle_offered == 1                             # counted, not flown
+    ap.on_target(2.0, 0.3, takes_roll=False, takes_throttle=False)
+    accel, bank, _ = ap.control(2.0, 20.0, DT)
+    assert bank == 0.0 and accel == 0.0
 
 
-def test_loiter_mode_ignores_targets_and_speed_command(ap):
+def test_speed_target_slews_then_answers_first_order_after_a_dead_time(ap, cfg):
+    """Closed form: the ramp V_r(t) = V0 + s t up to the target (here 1 s at 2 m/s^2), seen
+    after the dead time d, and dV/dt = (V_r(t - d) - V) / tau: nothing for d, then
+    V -> V_target with the lag of a first-order system (ArduPlane SITL: d 0.6 s, tau 4.5 s)."""
+    assert ap.set_speed(22.0, 2.0)
+    v, t, log = 20.0, 0.0, []
+    for _ in range(int(40.0 / DT)):
+        a, _, _ = ap.control(t, v, DT)
+        assert abs(a) <= cfg.uav.max_accel_m_s2
+        log.append((t, a))
+        v += a * DT
+        t += DT
+    assert all(a == 0.0 for tt, a in log if tt < ap.speed_delay_s - 1e-9)
+    assert all(a > 0.0 for tt, a in log if ap.speed_delay_s + 1e-9 < tt < 10.0)
+    assert ap.speed_ramp_m_s == pytest.approx(22.0)
+    # 40 s is ~8.7 tau past the ramp: e^-8.7 of the 2 m/s step is left
+    assert v == pytest.approx(22.0, abs=0.01)
+    # one time constant after the ramp ends (1 s + d), about 63 % of the way, less the ramp's
+    # own lag
+    v_tau = 20.0 + sum(a * DT for tt, a in log if tt < 1.0 + ap.speed_delay_s + ap.speed_tau_s)
+    assert 20.0 + 0.45 * 2.0 < v_tau < 20.0 + 0.70 * 2.0
+
+
+def test_speed_and_height_commands_obey_the_mode_and_limits(ap, cfg):
+    assert not ap.set_speed(40.0) and not ap.set_speed(10.0)    # outside 16..25 m/s
+    assert ap.set_altitude(cfg.scenario.altitude_m)
+    assert not ap.set_altitude(cfg.scenario.altitude_m + 50.0)  # this sim has no climb
     ap.mode = LOITER
-    assert not ap.on_target(1.0, 0.3, 0.5, True, True) and ap.targets_ignored == 1
-    assert ap.control(1.0, 20.0)[1] == pytest.approx(math.radians(20.0))
-    assert ap.set_speed(22.0) and not ap.set_speed(40.0)
-    assert ap.control(2.0, 20.0)[0] == pytest.approx(1.0)      # (22 - 20) / 2 s
+    assert not ap.set_speed(22.0) and not ap.set_altitude(cfg.scenario.altitude_m)
+
+
+def test_loiter_mode_ignores_targets(ap):
+    ap.mode = LOITER
+    assert not ap.on_target(1.0, 0.3, True, False) and ap.targets_ignored == 1
+    assert ap.control(1.0, 20.0, DT)[1] == pytest.approx(math.radians(20.0))
     ap.mode = GUIDED
 
 
