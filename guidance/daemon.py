@@ -96,6 +96,7 @@ class DaemonSettings:
     set_mode: bool = True
     request_rates: bool = True
     refresh_s: float = 10.0               # vehicle seconds between repeats of speed/height
+    bank_slew_deg_s: float = 0.0          # > 0: the commanded bank moves at most this fast
     status_every_s: float = 50.0          # vehicle seconds between status lines
 
 
@@ -144,6 +145,7 @@ class Daemon:
         self._frame_t: dict[int, float] = {}
         self._next_cmd_s: float | None = None
         self._last_cmd_s: float | None = None
+        self._last_bank_rad: float | None = None
         self._stream_since_s: float | None = None
         self._next_hb_v: float | None = None
         self._next_hb_wall = 0.0
@@ -184,15 +186,26 @@ class Daemon:
             while (msg := self.camera_link.recv(self.wall())) is not None:
                 self._handle(msg, from_camera=True)
         msg = self.link.recv(deadline_s)
-        for _ in range(MAX_BATCH):                 # what is already here, then one service
+        for _ in range(MAX_BATCH):      # what is already here, until something falls due
             if msg is None:
                 break
             self._handle(msg)
+            if self._due():
+                break
             msg = self.link.recv(self.wall())
         else:
             if msg is not None:
                 self._handle(msg)
         self._service()
+
+    def _due(self) -> bool:
+        """Vehicle time has reached a plan, sample or command instant: serve it now."""
+        now = self.clock.now_s
+        if now is None or not self.ctl.started:
+            return False
+        nxt = min(self.ctl.next_plan_s, self.ctl.next_sample_s,
+                  math.inf if self._next_cmd_s is None else self._next_cmd_s)
+        return now >= nxt - 1e-9
 
     # ---- receiving ----------------------------------------------------------------------
     def _handle(self, msg, from_camera: bool = False) -> None:
@@ -469,6 +482,12 @@ class Daemon:
         if not ho.streaming:
             return
         accel, bank = self.ctl.control_at(tau)
+        if st.bank_slew_deg_s > 0 and self._last_bank_rad is not None:
+            # a reversal as a ramp, not a step: an autopilot's roll loop overshoots a step
+            dt = self.cmd_period_s if self._last_cmd_s is None else max(tau - self._last_cmd_s,
+                                                                        0.0)
+            step = math.radians(st.bank_slew_deg_s) * dt
+            bank = min(max(bank, self._last_bank_rad - step), self._last_bank_rad + step)
         target = round(self.ctl.planned_speed_at(tau), 1)   # the airspeed this step ends at
         pitch, thrust = 0.0, 0.0                         # not read under type_mask 198
         if self.speed_height is not None:
@@ -484,6 +503,7 @@ class Daemon:
             if self._stream_since_s is None:
                 self._stream_since_s = tau
         self._last_cmd_s = tau
+        self._last_bank_rad = bank
         if tau >= self._next_flight_s:
             self._record_flight(tau, bank, target)
         if not ho.commanding:

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
+import time
 
 from guidance import argtypes
 from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
@@ -32,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "the vehicle's link, as from the bundled sim-vehicle")
     p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
                    "--cue-out writes one); default: diffuse around the local origin")
+    p.add_argument("--wait-cue", type=argtypes.positive_number, metavar="S",
+                   help="wait up to S wall seconds for the --cue file to appear (a camera "
+                        "process that places the targets writes it), then start")
     p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
                    "or a passphrase, SHA-256 as MAVProxy)")
@@ -43,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plan-deadline", type=argtypes.positive_number, default=0.5,
                    metavar="S", help="vehicle seconds a plan may take after the instant it "
                                      "answers before it counts as late (default 0.5)")
+    p.add_argument("--bank-slew", type=argtypes.nonnegative_number, default=0.0,
+                   metavar="DEG_S", help="ramp bank reversals at this many degrees per second "
+                   "of vehicle time (an autopilot's roll loop overshoots a step; default 0: "
+                   "the plan's bank at once, as the paper's model)")
     p.add_argument("--target-system", type=argtypes.system_id, default=1, metavar="N",
                    help="the vehicle's system id (default 1)")
     p.add_argument("--sysid", type=argtypes.system_id, default=1, metavar="N",
@@ -51,6 +60,17 @@ def build_parser() -> argparse.ArgumentParser:
                                                     "JSON at the end")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
+
+
+def _wait_for_file(path: str, limit_s: float) -> bool:
+    """True once ``path`` exists (polled every 20 ms of wall time), False after ``limit_s``."""
+    give_up = time.monotonic() + limit_s
+    log.info("waiting up to %g s for the cue %s", limit_s, path)
+    while not os.path.exists(path):
+        if time.monotonic() > give_up:
+            return False
+        time.sleep(0.02)
+    return True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -68,8 +88,14 @@ def main(argv: list[str] | None = None) -> int:
     from guidance.config import ConfigError, config_from_dict, load_config
     from guidance.cue import CueError, Prior
 
+    if args.wait_cue is not None and not args.cue:
+        print("guidance: --wait-cue needs --cue FILE", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         cfg = load_config(args.config) if args.config else config_from_dict({})
+        if args.wait_cue is not None and not _wait_for_file(args.cue, args.wait_cue):
+            print(f"guidance: no cue at {args.cue} after {args.wait_cue:g} s", file=sys.stderr)
+            return EXIT_BAD_INPUT
         prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
         signing = Signing.from_file(args.signing_key) if args.signing_key else None
         link = Link(args.mavlink, source_system=args.sysid,
@@ -82,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
             signing=Signing.from_file(args.signing_key) if args.signing_key else None)
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
                                   plan_deadline_s=args.plan_deadline,
-                                  set_mode=not args.no_set_mode)
+                                  set_mode=not args.no_set_mode,
+                                  bank_slew_deg_s=args.bank_slew)
         daemon = Daemon(link, cfg, prior, settings, camera_link=camera)
     except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
         where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \

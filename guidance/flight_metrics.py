@@ -12,7 +12,10 @@ first sample in the control mode):
 - ``altitude_dev_m_max``: the largest |height - mission altitude| from handover + ``settle_s``
   (20 s) on;
 - ``airspeed_m_s_min`` / ``_max``, ``roll_deg_max`` (|roll|), over the window;
-- ``roll_err_deg_median`` / ``_p90``: |commanded bank - measured roll| while commanding;
+- ``roll_err_deg_median`` / ``_p90``: |commanded bank - measured roll| while commanding, and
+  ``roll_err_deg_p90_settled``: the same from 1 s after each change of the commanded bank on
+  (a reversal of 60 deg takes an autopilot about a second: the samples at the switch measure
+  the reversal, not the tracking);
 - ``energy_wh``: the vehicle's own battery (BATTERY_STATUS energy_consumed over the window,
   else the integral of voltage x current), and ``energy_table_wh``: the paper's Table I
   integrated over the flown airspeed and |roll|, so the two can be set side by side;
@@ -31,6 +34,7 @@ from guidance.models.fuel import FuelTable
 
 SETTLE_S = 20.0
 CRASH_HEIGHT_M = 5.0
+SETTLED_S = 1.0
 
 
 def tracking_metrics(truth: dict, daemon: dict,
@@ -87,7 +91,8 @@ def flight_metrics(flight: list[dict], mission_altitude_m: float, *, settle_s: f
     fuel = fuel or FuelTable.paper()
     start = next((i for i, r in enumerate(flight) if r["commanding"]), None)
     keys = ("altitude_dev_m_max", "airspeed_m_s_min", "airspeed_m_s_max", "roll_deg_max",
-            "roll_err_deg_median", "roll_err_deg_p90", "energy_wh", "energy_table_wh")
+            "roll_err_deg_median", "roll_err_deg_p90", "roll_err_deg_p90_settled", "energy_wh",
+            "energy_table_wh")
     out: dict = dict.fromkeys(keys)
     out["crashed"] = False
     out["handover_t_s"] = None
@@ -109,10 +114,17 @@ def flight_metrics(flight: list[dict], mission_altitude_m: float, *, settle_s: f
     if np.isfinite(roll).any():
         out["roll_deg_max"] = float(np.degrees(np.nanmax(np.abs(roll))))
     cmd = np.array([r["commanding"] for r in rows], dtype=bool)
-    err = np.abs(_col(rows, "bank_cmd_rad") - roll)[cmd & np.isfinite(roll)]
-    if err.size:
-        out["roll_err_deg_median"] = float(np.degrees(np.median(err)))
-        out["roll_err_deg_p90"] = float(np.degrees(np.percentile(err, 90)))
+    bank_cmd = _col(rows, "bank_cmd_rad")
+    ok = cmd & np.isfinite(roll)
+    err = np.abs(bank_cmd - roll)
+    if ok.any():
+        out["roll_err_deg_median"] = float(np.degrees(np.median(err[ok])))
+        out["roll_err_deg_p90"] = float(np.degrees(np.percentile(err[ok], 90)))
+    changed = np.r_[True, np.abs(np.diff(bank_cmd)) > math.radians(1.0)]
+    last_change = np.maximum.accumulate(np.where(changed, t, -np.inf))
+    settled = ok & (t - last_change >= SETTLED_S)
+    if settled.any():
+        out["roll_err_deg_p90_settled"] = float(np.degrees(np.percentile(err[settled], 90)))
     energy = _col(rows, "energy_wh")
     power = _col(rows, "power_w")
     if np.isfinite(energy).sum() >= 2:

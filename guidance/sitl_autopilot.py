@@ -49,10 +49,21 @@ CONTROL_MODE = {"arduplane": "GUIDED", "px4": "OFFBOARD"}
 # PX4's SIH airplane (airframe 10041: 0.3 kg, 6 N of thrust) cannot fly the paper's 16-25 m/s:
 # at full throttle it holds about 13.5 m/s level (FW_AIRSPD_MIN 10, TRIM 15, MAX 20 in its
 # parameters). Its missions fly its own envelope, 10-13 m/s, with PX4 told the same.
+# ArduPlane's TECS overshoots a speed step by 1-2 m/s (seen: 15.9-25.8 m/s for commands of
+# 17-24) and its roll loop a reversal by 5-6 deg (seen: 35.5 deg for 30 commanded, 32.9 for
+# 27). So the daemon plans within 2 m/s of the autopilot's airspeed limits (AIRSPEED_MIN/MAX:
+# the mission's 16/25) and 26 deg of bank, and what is flown stays in the mission's envelope
+# (16-25 m/s, |roll| <= 32 deg; seed 1: 16.4-24.7 m/s, 31.5 deg). Ramping the reversals
+# (``--bank-slew``) cut the overshoot too, but the plans assume the bank at once and tracking
+# fell apart (seed 1, 45 deg/s: 70 m mean error, 7.5 % observed, against 21 m and 44 % at 30
+# deg unramped), so ArduPlane gets its steps.
 AIRFRAME_ENVELOPE = {
+    "arduplane": {"uav.min_speed_m_s": 18.0, "uav.max_speed_m_s": 23.0,
+                  "uav.max_bank_deg": 26.0},
     "px4": {"uav.min_speed_m_s": 10.0, "uav.max_speed_m_s": 13.0,
-            "uav.initial_speed_m_s": 12.0},
+            "uav.initial_speed_m_s": 12.0, "uav.max_bank_deg": 28.0},
 }
+BANK_SLEW_DEG_S = {"arduplane": 0.0, "px4": 45.0}   # PX4's reversals ramped (its roll: 28.1 deg)
 PX4_PARAMS = {"FW_AIRSPD_TRIM": 12.0, "FW_AIRSPD_MAX": 13.0}
 
 
@@ -92,6 +103,7 @@ class AutopilotRun:
 
     def __init__(self, cfg: Config, seed: int, vehicle: str, path: str | Path, report: Path,
                  *, instance: int = 0, speedup: float | None = None):
+        self.mission_cfg = cfg                    # the mission's envelope, the autopilot's limits
         self.cfg, self.seed, self.name = airframe_config(cfg, vehicle), seed, vehicle
         self.report = Path(report)
         self.speedup = speedup or DEFAULT_AUTOPILOT_SPEEDUP
@@ -102,13 +114,23 @@ class AutopilotRun:
         self._env = child_env()
         self.camera: subprocess.Popen | None = None
         self.daemons: list[subprocess.Popen] = []
-        self.camera_port: int | None = None
+        self.camera_port = free_udp_port()
         self.t_takeoff_s: float | None = None
         self.t_handover_s: float | None = None    # vehicle (boot) time of the first handover
 
     # ---- the steps ----------------------------------------------------------------------
+    def start_mission(self) -> float:
+        """Take off, start the daemon (it waits for the cue), then the camera (it places the
+        targets and writes the cue); the vehicle time of the handover."""
+        self.takeoff()
+        self.write_config()
+        self.start_daemon()
+        self.wait_daemon_ready()
+        self.start_camera()
+        return self.wait_handover()
+
     def takeoff(self) -> None:
-        u = self.cfg.uav
+        u = self.mission_cfg.uav
         self.vehicle.start()
         self.t_takeoff_s = self.vehicle.takeoff(
             self.cfg.scenario.altitude_m, airspeed_min_m_s=u.min_speed_m_s,
@@ -117,13 +139,12 @@ class AutopilotRun:
 
     def start_camera(self) -> None:
         r = self.report
-        (r / "config.yaml").write_text(yaml.safe_dump(self.cfg.to_dict(), sort_keys=False))
-        self.camera_port = free_udp_port()
         self.camera = subprocess.Popen(
             self._python("sim_vehicle.camera_node", "--pose", self.vehicle.pose_url, "--to",
                          f"udpout:127.0.0.1:{self.camera_port}", "--scenario",
                          r / "config.yaml", "--seed", self.seed, "--cue-out", r / "cue.yaml",
-                         "--record", r / "camera.json"),
+                         "--record", r / "camera.json", "--system",
+                         self.vehicle.gcs.target_system),
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=open(r / "camera.log", "wb"), env=self._env)
         deadline = time.monotonic() + CUE_WAIT_S
@@ -136,20 +157,42 @@ class AutopilotRun:
                                          f"s: {_tail(r / 'camera.log')}")
             time.sleep(0.1)
 
+    def write_config(self) -> None:
+        (self.report / "config.yaml").write_text(yaml.safe_dump(self.cfg.to_dict(),
+                                                                sort_keys=False))
+
     def start_daemon(self, *extra) -> subprocess.Popen:
+        """A daemon on the autopilot's companion port; the first one waits for the cue (it
+        is started before the camera, so that the mission starts when the targets are
+        placed, not a Python start-up later)."""
         r, n = self.report, len(self.daemons)
         suffix = "" if n == 0 else f".{n + 1}"
         d = subprocess.Popen(
             self._python("guidance.daemon_cli", "--mavlink", self.vehicle.daemon_url,
                          "--camera", f"udpin:127.0.0.1:{self.camera_port}", "--autopilot",
                          PROFILE[self.name], "--target-system", self.vehicle.gcs.target_system,
+                         "--sysid", self.vehicle.gcs.target_system,
                          "--config", r / "config.yaml", "--cue", r / "cue.yaml",
                          "--tlog", r / f"daemon{suffix}.tlog",
-                         "--record", r / f"daemon{suffix}.json", *extra),
+                         "--record", r / f"daemon{suffix}.json", "--bank-slew",
+                         BANK_SLEW_DEG_S[self.name], "--wait-cue", CUE_WAIT_S, *extra),
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=open(r / f"daemon{suffix}.log", "wb"), env=self._env)
         self.daemons.append(d)
         return d
+
+    def wait_daemon_ready(self, backstop_s: float = CUE_WAIT_S) -> None:
+        """Until the newest daemon has started up and waits for the cue (its log says so)."""
+        log_path = self.report / ("daemon.log" if len(self.daemons) == 1
+                                  else f"daemon.{len(self.daemons)}.log")
+        deadline = time.monotonic() + backstop_s
+        while "waiting up to" not in log_path.read_text(errors="replace"):
+            if self.daemons[-1].poll() is not None:
+                raise AutopilotRunFailed(f"the daemon exited with {self.daemons[-1].returncode}"
+                                         f": {_tail(log_path)}")
+            if time.monotonic() > deadline:
+                raise AutopilotRunFailed(f"the daemon did not start within {backstop_s:g} s")
+            time.sleep(0.05)
 
     def kill_daemon(self) -> None:
         """SIGKILL the newest daemon (no goodbye: the autopilot's failsafe must act)."""
@@ -164,6 +207,21 @@ class AutopilotRun:
         if self.camera is not None and self.camera.poll() not in (None, 0):
             raise AutopilotRunFailed(f"the camera exited with {self.camera.returncode}: "
                                      f"{_tail(self.report / 'camera.log')}")
+
+    @property
+    def control_mode(self) -> str:
+        return CONTROL_MODE[self.name]
+
+    def wait_commanding(self, n: int, backstop_s: float = HANDOVER_WAIT_S) -> None:
+        """Until daemon ``n`` (1, 2, ...) says it commands the vehicle."""
+        log_path = self.report / ("daemon.log" if n == 1 else f"daemon.{n}.log")
+        deadline = time.monotonic() + backstop_s
+        while ": commanding" not in log_path.read_text(errors="replace"):
+            self.check_alive()
+            if time.monotonic() > deadline:
+                raise AutopilotRunFailed(f"daemon {n} did not take control within "
+                                         f"{backstop_s:g} s: {_tail(log_path)}")
+            time.sleep(0.1)
 
     def in_control_mode(self) -> bool:
         """The ground-station trace shows the autopilot in the daemon's control mode."""
@@ -244,12 +302,15 @@ class AutopilotRun:
         out = tracking_metrics(cam, daemon, window_s=None if t0 is None else (t0, t1))
         out.update({
             "vehicle": self.name, "speedup": self.speedup, "seed": self.seed,
+            "duration_s": None if t0 is None else min(self.cfg.scenario.duration_s,
+                                                      trace[-1].t_s - t0 if trace else 0.0),
             "crashed": bool(fl["crashed"] or (heights and min(heights) < CRASH_HEIGHT_M)),
             "altitude_dev_m_max": fl["altitude_dev_m_max"],
             "airspeed_m_s_min": fl["airspeed_m_s_min"], "airspeed_m_s_max": fl["airspeed_m_s_max"],
             "roll_deg_max": fl["roll_deg_max"], "roll_err_deg_median": fl["roll_err_deg_median"],
             "roll_err_deg_p90": fl["roll_err_deg_p90"],
-            "energy_wh": (energy[-1] - energy[0]) if len(energy) >= 2 else fl["energy_wh"],
+            "roll_err_deg_p90_settled": fl["roll_err_deg_p90_settled"],
+            "energy_wh": _battery_wh(energy, fl["energy_wh"]),
             "energy_table_wh": fl["energy_table_wh"],
             "handover_t_s": t0, "height_m_min": min(heights) if heights else None,
             "commands_sent": d["commands_sent"], "plans": d["plans"],
@@ -260,6 +321,16 @@ class AutopilotRun:
         return out
 
 
+def _battery_wh(energy: list[float], daemon_wh: float | None) -> float | None:
+    """Energy over the window from the autopilot's own battery: the ground-station trace,
+    else the daemon's record; None where the battery model gives nothing that rises (PX4's
+    SIH battery simulator drains at a fixed rate and refills itself at its minimum)."""
+    wh = (energy[-1] - energy[0]) if len(energy) >= 2 else daemon_wh
+    if wh is None or wh <= 0.0 or any(b < a for a, b in zip(energy, energy[1:], strict=False)):
+        return None
+    return wh
+
+
 def fly_autopilot(cfg: Config, seed: int, vehicle: str, path: str | Path, report: Path, *,
                   speedup: float | None = None, instance: int = 0, progress=None) -> dict:
     """One mission (see the module): take off, camera, daemon, ``duration_s``, home; the
@@ -267,10 +338,7 @@ def fly_autopilot(cfg: Config, seed: int, vehicle: str, path: str | Path, report
     t0 = time.monotonic()
     run = AutopilotRun(cfg, seed, vehicle, path, report, instance=instance, speedup=speedup)
     try:
-        run.takeoff()
-        run.start_camera()
-        run.start_daemon()
-        run.wait_handover()
+        run.start_mission()
         run.fly_for(cfg.scenario.duration_s, progress)
         run.stop_camera()
     finally:

@@ -79,7 +79,8 @@ class CameraNode:
 
     def __init__(self, cfg, seed: int, pose_url: str, to_url: str, *,
                  duration_s: float | None = None, cue_out: str | None = None,
-                 signing_key: bytes | None = None, clock=time.monotonic):
+                 signing_key: bytes | None = None, system_id: int = SYSID,
+                 clock=time.monotonic):
         from bridge.link import Link
         from bridge.signing import Signing
         from sim_vehicle.camera_pose import CameraCore
@@ -95,10 +96,11 @@ class CameraNode:
         self.counters = ShellCounters()
         self.origin: dict | None = None
         camera = _codec().MAV_COMP_ID_CAMERA
-        self.pose = Link(pose_url, source_system=SYSID, source_component=camera,
-                         target_system=SYSID, signing=signing(), clock=clock)
+        self.system_id = system_id
+        self.pose = Link(pose_url, source_system=system_id, source_component=camera,
+                         target_system=system_id, signing=signing(), clock=clock)
         try:
-            self.to = Link(to_url, source_system=SYSID, source_component=camera,
+            self.to = Link(to_url, source_system=system_id, source_component=camera,
                            signing=signing(), clock=clock)
         except Exception:
             self.pose.close()
@@ -204,14 +206,15 @@ class CameraNode:
         self._next_request = now + REQUEST_RETRY_S
         msgs = []
         for name in (STREAM_RATES_HZ if first else lacking):
-            msgs.append(codec.encode_set_message_interval(SYSID, codec.MAV_COMP_ID_AUTOPILOT1,
+            msgs.append(codec.encode_set_message_interval(self.system_id,
+                                                          codec.MAV_COMP_ID_AUTOPILOT1,
                                                           codec.MSG_ID[name],
                                                           STREAM_RATES_HZ[name]))
         if self.origin is None and self._origin_requests < ORIGIN_REQUESTS:
             self._origin_requests += 1
             for msg_id in (MSG_ID_GPS_GLOBAL_ORIGIN, codec.MSG_ID["HOME_POSITION"]):
-                msgs.append(codec.encode_request_message(SYSID, codec.MAV_COMP_ID_AUTOPILOT1,
-                                                         msg_id))
+                msgs.append(codec.encode_request_message(self.system_id,
+                                                         codec.MAV_COMP_ID_AUTOPILOT1, msg_id))
         if lacking and not first and lacking != self._lacking:
             log.info("no %s from the vehicle: asking (every %g s while it lacks)",
                      ", ".join(lacking), REQUEST_RETRY_S)
@@ -295,6 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "stopped)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing key: 32 raw bytes, or a passphrase (SHA-256)")
+    p.add_argument("--system", type=argtypes.system_id, default=SYSID, metavar="N",
+                   help="the vehicle's MAVLink system id, which the camera is a component of "
+                        f"(default {SYSID})")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
 
@@ -314,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
         key = load_key(args.signing_key) if args.signing_key else None
         node = CameraNode(cfg, args.seed, args.pose, args.to, duration_s=args.duration,
+                          system_id=args.system,
                           cue_out=args.cue_out, signing_key=key)
     except (ConfigError, SigningKeyError, LinkError, ValueError) as e:
         print(f"camera-node: {e}", file=sys.stderr)

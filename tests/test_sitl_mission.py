@@ -26,7 +26,8 @@ from guidance.sitl import default_config, fly, plot
 pytestmark = pytest.mark.scenario
 
 DURATION_S = 120.0
-SPEEDUP = 20.0                 # guidance sitl's default; 40x is the measured edge (no margin)
+SPEEDUP = 10.0                 # plans take 12-40 ms of wall time here (numba 0.68: 384k
+#                                candidates/s): at 20x that is 0.25-0.8 s of the 0.5 s deadline
 SPEC_KEYS = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
              "commands_sent", "plans", "plan_ms_median", "deadline_misses")
 

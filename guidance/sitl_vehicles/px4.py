@@ -159,10 +159,23 @@ class Px4Sitl(SitlVehicle):
         shutil.copyfile(self.alias_file, bindir / "px4-alias.sh")
         for name in self.commands_file.read_text().split():
             _link(bindir / name, Path("px4"))
+        # PX4's ROMFS, copied: its camera (onboard payload) link gets 400 kB/s instead of the
+        # 4 kB/s it starts with, which cannot carry a 20 Hz pose to a camera process at 5x
+        etc = self.workdir / "etc"
+        shutil.rmtree(etc, ignore_errors=True)
+        shutil.copytree(self.px4_dir / "etc", etc)
+        rc = etc / "init.d-posix" / "px4-rc.mavlink"
+        text = rc.read_text()
+        payload = "-u $udp_onboard_payload_port_local -r 4000 "
+        if payload in text:
+            rc.write_text(text.replace(payload, "-u $udp_onboard_payload_port_local -r 400000 "))
+        else:
+            log.warning("px4: the camera link's data rate was not found in %s: left as PX4 "
+                        "sets it (a camera process may get too few poses)", rc)
 
     def _command(self) -> list[str]:
         return [str(self.workdir / "bin" / "px4"), "-d", "-i", str(self.instance), "-w",
-                str(self.workdir / "rootfs"), str(self.px4_dir / "etc")]
+                str(self.workdir / "rootfs"), str(self.workdir / "etc")]
 
     def _env(self) -> dict[str, str]:
         env = {k: v for k, v in os.environ.items() if not k.startswith("PX4_")}
