@@ -20,6 +20,7 @@ Known limit: a message from before a reboot that arrives after it looks like a f
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 from bridge.fields import MAX_BOOT_S, FieldError
@@ -85,3 +86,48 @@ class VehicleClock:
         if t_s > self.now_s:
             self.now_s = t_s
         return ClockReading(t_s, boot_s, rebooted)
+
+
+class VehicleRate:
+    """Vehicle seconds per wall second, from the (wall, vehicle) time pairs of the last
+    ``window_s`` of wall time: pure, fed by the caller (``add`` when vehicle time advanced).
+
+    ``now(wall_s)`` is the newest vehicle time plus the wall time since, at the rate (the
+    last one worked out, 1.0 before any); ``known`` once the pairs span ``min_span_s`` (and
+    three of them), so a latency is not measured from a rate of one pair. ``clear`` after a
+    pause or a reboot: a pause is not a rate.
+    """
+
+    def __init__(self, window_s: float = 2.0, min_span_s: float = 0.5):
+        self.window_s = window_s
+        self.min_span_s = min_span_s
+        self._pairs: deque = deque()           # (wall_s, vehicle_s)
+        self.rate = 1.0
+
+    def add(self, wall_s: float, vehicle_s: float) -> None:
+        p = self._pairs
+        p.append((wall_s, vehicle_s))
+        while len(p) > 2 and wall_s - p[0][0] > self.window_s:
+            p.popleft()
+        (w0, v0), (w1, v1) = p[0], p[-1]
+        if w1 - w0 > 0.05:
+            self.rate = (v1 - v0) / (w1 - w0)   # d vehicle / d wall over the window
+
+    def clear(self) -> None:
+        self._pairs.clear()
+
+    @property
+    def last(self) -> tuple[float, float] | None:
+        return self._pairs[-1] if self._pairs else None
+
+    @property
+    def known(self) -> bool:
+        p = self._pairs
+        return len(p) >= 3 and p[-1][0] - p[0][0] >= self.min_span_s
+
+    def now(self, wall_s: float) -> float | None:
+        """Vehicle time at ``wall_s``; None before any pair."""
+        if not self._pairs:
+            return None
+        w, v = self._pairs[-1]
+        return v + (wall_s - w) * self.rate

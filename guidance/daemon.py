@@ -54,14 +54,13 @@ import json
 import logging
 import math
 import time
-from collections import deque
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from bridge import codec, detections, fields, profiles
-from bridge.clock import VehicleClock
+from bridge.clock import VehicleClock, VehicleRate
 from guidance.controller import GuidanceController
 from guidance.handover import Handover
 from guidance.models.kinematics import uav_step
@@ -76,8 +75,6 @@ TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSI
                       "SYSTEM_TIME": 1.0}
 ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")      # asked for with REQUEST_MESSAGE
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
-RATE_WINDOW_S = 2.0          # wall seconds of stamps behind the vehicle-to-wall rate
-RATE_MIN_SPAN_S = 0.5        # ... and the least that makes it known
 MAX_BATCH = 64               # messages handled between two services of the schedule
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
 FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
@@ -137,8 +134,7 @@ class Daemon:
         self.counters = DaemonCounters()
         self.cmd_period_s = 1.0 / st.command_rate_hz
         self._boot_zero_s = 0.0           # timeline time of boot time 0
-        self._rate = deque()              # (wall_s, vehicle_s) when now_s advanced
-        self._rate_guess = 1.0
+        self._rate = VehicleRate()        # vehicle seconds per wall second, recent
         self._last_rx_wall: float | None = None
         self._fresh = False
         self._stale_since: float | None = None
@@ -306,9 +302,7 @@ class Daemon:
             self._boot_zero_s = reading.t_s - reading.boot_s
             self._next_hb_v = reading.t_s
         if before is None or self.clock.now_s > before:
-            self._rate.append((wall, self.clock.now_s))
-            while len(self._rate) > 2 and wall - self._rate[0][0] > RATE_WINDOW_S:
-                self._rate.popleft()
+            self._rate.add(wall, self.clock.now_s)
         return True
 
     def _start_mission(self, t_s: float) -> None:
@@ -363,17 +357,8 @@ class Daemon:
     # ---- the schedule -------------------------------------------------------------------
     def _vehicle_now(self, wall: float | None = None) -> float:
         """Vehicle time now: the newest stamp plus the wall time since, at the recent rate."""
-        if not self._rate:
-            return self.clock.now_s or 0.0
-        w_last, v_last = self._rate[-1]
-        if len(self._rate) >= 2:
-            w0, v0 = self._rate[0]
-            if w_last - w0 > 0.05:
-                self._rate_guess = (v_last - v0) / (w_last - w0)
-        return v_last + ((wall if wall is not None else self.wall()) - w_last) * self._rate_guess
-
-    def _rate_known(self) -> bool:
-        return len(self._rate) >= 3 and self._rate[-1][0] - self._rate[0][0] >= RATE_MIN_SPAN_S
+        v = self._rate.now(wall if wall is not None else self.wall())
+        return v if v is not None else (self.clock.now_s or 0.0)
 
     def _service(self) -> None:
         wall = self.wall()
@@ -441,24 +426,24 @@ class Daemon:
         self._next_cmd_s = t_p + self.cmd_period_s * math.floor((v1 - t_p) / self.cmd_period_s
                                                                  + 1.0)
         self.plans.append({"t_s": t_p, "ms": (w1 - w0) * 1e3, "latency_s": None,
-                           "wait_ms": (w0 - self._rate[-1][0]) * 1e3 if self._rate else None,
+                           "wait_ms": None if self._rate.last is None
+                           else (w0 - self._rate.last[0]) * 1e3,
                            "missed": None, "frames_per_step": plan.frames_per_step,
                            "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
                            "uav": uav.tolist(), "controls": plan.controls.tolist()})
         # when its first command left, in vehicle time: the newest stamp then, plus the wall
         # time since it came, at the vehicle-to-wall rate (worked out later if not known yet:
         # the first plan, the first after a pause)
-        anchor = self._rate[-1] if self._rate else (w1, self.clock.now_s)
+        anchor = self._rate.last or (w1, self.clock.now_s)
         self._unfinished.append((len(self.plans) - 1, anchor, w1))
         self._finish_latencies()
 
     def _finish_latencies(self, final: bool = False) -> None:
-        if not self._unfinished or not (final or self._rate_known()):
+        if not self._unfinished or not (final or self._rate.known):
             return
-        self._vehicle_now()                                   # refresh the rate
         for i, (w_anchor, v_anchor), w_end in self._unfinished:
             p = self.plans[i]
-            p["latency_s"] = v_anchor + (w_end - w_anchor) * self._rate_guess - p["t_s"]
+            p["latency_s"] = v_anchor + (w_end - w_anchor) * self._rate.rate - p["t_s"]
             p["missed"] = p["latency_s"] > self.settings.plan_deadline_s
             if p["missed"]:
                 log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.clock import WRAP_S, VehicleClock
+from bridge.clock import WRAP_S, VehicleClock, VehicleRate
 from bridge.fields import FieldError
 
 pytestmark = pytest.mark.unit
@@ -54,3 +54,21 @@ def test_unix_time_and_garbage_refused():
         c.update(float("nan"))
     with pytest.raises(ValueError):
         VehicleClock(reboot_jump_s=0.0)
+
+
+# ---- VehicleRate --------------------------------------------------------------------------
+def test_vehicle_rate_from_the_recent_window():
+    r = VehicleRate(window_s=2.0, min_span_s=0.5)
+    assert r.now(5.0) is None and not r.known and r.rate == 1.0
+    for i in range(11):                       # 10x: 0.1 wall s -> 1 vehicle s
+        r.add(100.0 + 0.1 * i, 20.0 + i)
+    assert r.known and r.rate == pytest.approx(10.0)
+    assert r.now(101.5) == pytest.approx(30.0 + 0.5 * 10.0)
+    for i in range(1, 31):                    # then 2x for 3 s: the window forgets the 10x
+        r.add(101.0 + 0.1 * i, 30.0 + 0.2 * i)
+    assert r.rate == pytest.approx(2.0)
+    r.clear()
+    assert r.last is None and not r.known and r.now(200.0) is None
+    r.add(200.0, 50.0)
+    r.add(200.01, 50.1)                       # too short a span: the old rate stays
+    assert r.rate == pytest.approx(2.0) and not r.known
