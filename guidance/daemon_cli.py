@@ -14,6 +14,8 @@ import signal
 import sys
 import time
 
+import numpy as np
+
 from guidance import argtypes
 from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
 
@@ -86,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     from bridge.link import Link, LinkError
     from bridge.signing import Signing, SigningKeyError
     from guidance.config import ConfigError, config_from_dict, load_config
+    from guidance.controller import GuidanceController
     from guidance.cue import CueError, Prior
 
     if args.wait_cue is not None and not args.cue:
@@ -93,24 +96,34 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         cfg = load_config(args.config) if args.config else config_from_dict({})
-        if args.wait_cue is not None and not _wait_for_file(args.cue, args.wait_cue):
-            print(f"guidance: no cue at {args.cue} after {args.wait_cue:g} s", file=sys.stderr)
-            return EXIT_BAD_INPUT
-        prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
         signing = Signing.from_file(args.signing_key) if args.signing_key else None
-        link = Link(args.mavlink, source_system=args.sysid,
-                    source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
-                    target_system=args.target_system, signing=signing, tlog=args.tlog)
+        if args.wait_cue is not None:
+            # warm the compiled kernels first, so the mission starts the moment the cue lands
+            GuidanceController(cfg, Prior.diffuse(cfg)).warm_up(
+                np.array([0.0, 0.0, cfg.uav.initial_speed_m_s, 0.0]))
+            if not _wait_for_file(args.cue, args.wait_cue):
+                print(f"guidance: no cue at {args.cue} after {args.wait_cue:g} s",
+                      file=sys.stderr)
+                return EXIT_BAD_INPUT
+        prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
+        settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
+                                  plan_deadline_s=args.plan_deadline,
+                                  set_mode=not args.no_set_mode,
+                                  bank_slew_deg_s=args.bank_slew)
+        daemon = Daemon(None, cfg, prior, settings)
+        # warmed up before the links open: an autopilot's telemetry queued behind a slow
+        # start (its serial port drains at its baud rate) would stay seconds late for good
+        daemon.warm_up()
+        daemon.link = link = Link(args.mavlink, source_system=args.sysid,
+                                  source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
+                                  target_system=args.target_system, signing=signing,
+                                  tlog=args.tlog)
         camera = None if not args.camera else Link(
             args.camera, source_system=args.sysid,
             source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
             target_system=args.target_system,
             signing=Signing.from_file(args.signing_key) if args.signing_key else None)
-        settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
-                                  plan_deadline_s=args.plan_deadline,
-                                  set_mode=not args.no_set_mode,
-                                  bank_slew_deg_s=args.bank_slew)
-        daemon = Daemon(link, cfg, prior, settings, camera_link=camera)
+        daemon.camera_link = camera
     except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
         where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \
             and not str(e).startswith(str(args.config)) else ""
@@ -120,7 +133,6 @@ def main(argv: list[str] | None = None) -> int:
         log.info("no --cue: starting from a diffuse prior around the local origin")
     log.info("%s profile, %d target(s), listening on %s", args.autopilot, prior.n_targets,
              args.mavlink)
-    daemon.warm_up()
     signal.signal(signal.SIGTERM, lambda signum, frame: daemon.stop())
     code = 0
     try:

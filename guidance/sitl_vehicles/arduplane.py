@@ -44,7 +44,10 @@ BUILD_HINT = ("build one with ArduPilot's 'Building for SITL' guide "
               "(./waf configure --board sitl && ./waf plane; the binary is build/sitl/bin/"
               "arduplane) and pass its path")
 # Parameters set at boot, before the RC mode switch is first read (see the module notes).
-BOOT_PARAMS = {"FLTMODE_CH": 0}
+# FLTMODE_CH 0: RC channel 8 would select MANUAL; SERIAL1/2 (the daemon's and the camera's
+# ports) at 921600 baud: SITL's TCP ports drain at their baud rate in vehicle time, and at the
+# default 57600 a backlog (a client slow to start reading) never clears
+BOOT_PARAMS = {"FLTMODE_CH": 0, "SERIAL1_BAUD": 921, "SERIAL2_BAUD": 921}
 STREAMS_HZ = {"ATTITUDE": 10, "GLOBAL_POSITION_INT": 5, "VFR_HUD": 5, "SYS_STATUS": 2,
               "BATTERY_STATUS": 1, "HOME_POSITION": 0.5, "SYSTEM_TIME": 1}
 
