@@ -42,6 +42,7 @@ from guidance.sitl_autopilot import (
     DEFAULT_AUTOPILOT_SPEEDUP,
     VEHICLES,
     AutopilotRunFailed,
+    check_path,
     fly_autopilot,
 )
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
@@ -262,6 +263,12 @@ def run(scenario: str | None, seed: int, speedup: float | None, duration_s: floa
               "ground station at the autopilot's own ports", file=sys.stderr)
         return EXIT_BAD_INPUT
     speedup = speedup or (DEFAULT_SPEEDUP if vehicle == "sim" else DEFAULT_AUTOPILOT_SPEEDUP)
+    if vehicle != "sim":
+        try:
+            check_path(vehicle, autopilot_path, Path(report) / "autopilot")
+        except SitlBinaryMissing as e:
+            print(f"guidance sitl: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     try:
         cfg = resolve(scenario, duration_s)
     except ConfigError as e:

@@ -91,6 +91,11 @@ def make_vehicle(name: str, path: str | Path, workdir: Path, instance: int,
     raise ValueError(f"vehicle must be arduplane or px4, got {name!r}")
 
 
+def check_path(name: str, path: str | Path, workdir: Path) -> None:
+    """``SitlBinaryMissing`` (one line: where to get one) unless ``path`` holds the build."""
+    make_vehicle(name, path, workdir, 0, DEFAULT_AUTOPILOT_SPEEDUP)   # checks, starts nothing
+
+
 def _tail(path: Path, n: int = 4) -> str:
     try:
         return " | ".join(path.read_text(errors="replace").strip().splitlines()[-n:])

@@ -108,6 +108,23 @@ def test_daemon_form_and_sitl_refuse_bad_options(capsys):
     assert "--autopilot" in _one_line(capsys.readouterr().err)
     assert main(["sitl", "--speedup", "-1"]) == 2
     assert "--speedup" in _one_line(capsys.readouterr().err)
+    assert main(["sitl", "--vehicle", "arduplane"]) == 2
+    assert "needs --ardupilot PATH" in _one_line(capsys.readouterr().err)
+    assert main(["sitl", "--vehicle", "bogus"]) == 2
+    assert "--vehicle" in _one_line(capsys.readouterr().err)
+    assert main(["sitl", "--instance", "10"]) == 2
+    assert "0..9" in _one_line(capsys.readouterr().err)
+
+
+@pytest.mark.unit
+def test_sitl_with_a_missing_autopilot_build_says_where_to_get_one(tmp_path, capsys):
+    assert main(["sitl", "--vehicle", "arduplane", "--ardupilot", str(tmp_path / "arduplane"),
+                 "--report", str(tmp_path / "r")]) == 2
+    assert "waf" in _one_line(capsys.readouterr().err)
+    assert main(["sitl", "--vehicle", "px4", "--px4", str(tmp_path),
+                 "--report", str(tmp_path / "r")]) == 2
+    assert "px4_sitl_default" in _one_line(capsys.readouterr().err)
+    assert not (tmp_path / "r").exists()                   # nothing made before the check
 
 
 @pytest.mark.unit
