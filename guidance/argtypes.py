@@ -14,6 +14,8 @@ import logging
 import math
 import sys
 
+import bridge  # imports nothing else: an entry point sets MAVLINK20 first
+
 
 class UsageError(Exception):
     """Bad input from the command line: reported as one line, exit code 2."""
@@ -33,6 +35,17 @@ def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None):
     except UsageError as e:
         print(str(e), file=sys.stderr)
         return None
+
+
+def mavlink_program_args(parser: argparse.ArgumentParser, argv: list[str] | None):
+    """The MAVLink programs' prologue (the daemon, sim-vehicle, the camera): MAVLink 2 on
+    before anything imports pymavlink, the arguments (None after a usage error's one line),
+    logging on stderr as their ``--quiet`` says."""
+    bridge.enable_mavlink2()
+    args = parse_args(parser, argv)
+    if args is not None:
+        log_to_stderr(args.quiet)
+    return args
 
 
 def log_to_stderr(quiet: bool) -> None:

@@ -76,13 +76,9 @@ def _wait_for_file(path: str, limit_s: float) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import bridge
-
-    bridge.enable_mavlink2()
-    args = argtypes.parse_args(build_parser(), argv)
+    args = argtypes.mavlink_program_args(build_parser(), argv)
     if args is None:
         return EXIT_BAD_INPUT
-    argtypes.log_to_stderr(args.quiet)
 
     from bridge import codec
     from bridge.link import Link, LinkError

@@ -170,26 +170,24 @@ class AutopilotRun:
         """A daemon on the autopilot's companion port; the first one waits for the cue (it
         is started before the camera, so that the mission starts when the targets are
         placed, not a Python start-up later)."""
-        r, n = self.report, len(self.daemons)
-        suffix = "" if n == 0 else f".{n + 1}"
+        r, n = self.report, len(self.daemons) + 1
         d = subprocess.Popen(
             self._python("guidance.daemon_cli", "--mavlink", self.vehicle.daemon_url,
                          "--camera", f"udpin:127.0.0.1:{self.camera_port}", "--autopilot",
                          PROFILE[self.name], "--target-system", self.vehicle.gcs.target_system,
                          "--sysid", self.vehicle.gcs.target_system,
                          "--config", r / "config.yaml", "--cue", r / "cue.yaml",
-                         "--tlog", r / f"daemon{suffix}.tlog",
-                         "--record", r / f"daemon{suffix}.json", "--bank-slew",
+                         "--tlog", self.daemon_file(n, "tlog"),
+                         "--record", self.daemon_file(n, "json"), "--bank-slew",
                          BANK_SLEW_DEG_S[self.name], "--wait-cue", CUE_WAIT_S, *extra),
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=open(r / f"daemon{suffix}.log", "wb"), env=self._env)
+            stderr=open(self.daemon_file(n, "log"), "wb"), env=self._env)
         self.daemons.append(d)
         return d
 
     def wait_daemon_ready(self, backstop_s: float = CUE_WAIT_S) -> None:
         """Until the newest daemon has started up and waits for the cue (its log says so)."""
-        log_path = self.report / ("daemon.log" if len(self.daemons) == 1
-                                  else f"daemon.{len(self.daemons)}.log")
+        log_path = self.daemon_file(len(self.daemons), "log")
         deadline = time.monotonic() + backstop_s
         while "waiting up to" not in log_path.read_text(errors="replace"):
             if self.daemons[-1].poll() is not None:
@@ -198,6 +196,10 @@ class AutopilotRun:
             if time.monotonic() > deadline:
                 raise AutopilotRunFailed(f"the daemon did not start within {backstop_s:g} s")
             time.sleep(0.05)
+
+    def daemon_file(self, n: int, ext: str) -> Path:
+        """The record of daemon ``n`` (1, 2, ...): daemon.EXT, then daemon.2.EXT, ..."""
+        return self.report / (f"daemon.{ext}" if n == 1 else f"daemon.{n}.{ext}")
 
     def kill_daemon(self) -> None:
         """SIGKILL the newest daemon (no goodbye: the autopilot's failsafe must act)."""
@@ -219,7 +221,7 @@ class AutopilotRun:
 
     def wait_commanding(self, n: int, backstop_s: float = HANDOVER_WAIT_S) -> None:
         """Until daemon ``n`` (1, 2, ...) says it commands the vehicle."""
-        log_path = self.report / ("daemon.log" if n == 1 else f"daemon.{n}.log")
+        log_path = self.daemon_file(n, "log")
         deadline = time.monotonic() + backstop_s
         while ": commanding" not in log_path.read_text(errors="replace"):
             self.check_alive()
@@ -295,7 +297,7 @@ class AutopilotRun:
         energy from the autopilot's own record (the ground-station trace)."""
         r = self.report
         cam = json.loads((r / "camera.json").read_text())
-        daemon = json.loads((r / "daemon.json").read_text())
+        daemon = json.loads(self.daemon_file(1, "json").read_text())
         d = daemon["summary"]
         t0 = self.t_handover_s                            # vehicle boot time
         t1 = None if t0 is None else t0 + self.cfg.scenario.duration_s

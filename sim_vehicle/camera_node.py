@@ -48,7 +48,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import bridge
 from guidance import argtypes
 
 if TYPE_CHECKING:
@@ -306,11 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    bridge.enable_mavlink2()
-    args = argtypes.parse_args(build_parser(), argv)
+    args = argtypes.mavlink_program_args(build_parser(), argv)
     if args is None:
         return EXIT_BAD_INPUT
-    argtypes.log_to_stderr(args.quiet)
 
     from bridge.link import LinkError
     from bridge.signing import SigningKeyError, load_key

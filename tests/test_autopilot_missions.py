@@ -88,8 +88,7 @@ def test_a_400_s_mission_flies_the_envelope(vehicle, instance, tmp_path):
 
 
 def _daemon_log(run: AutopilotRun, n: int = 1) -> str:
-    name = "daemon.log" if n == 1 else f"daemon.{n}.log"
-    return (run.report / name).read_text(errors="replace")
+    return run.daemon_file(n, "log").read_text(errors="replace")
 
 
 @pytest.mark.parametrize("vehicle,instance", [("arduplane", 5), ("px4", 5)])
@@ -129,5 +128,5 @@ def test_pilot_failsafe_and_a_frozen_autopilot(vehicle, instance, tmp_path):
         run.close()
     heights = [s.altitude_m for s in run.trace if s.altitude_m is not None]
     assert min(heights[len(heights) // 2:]) > 300.0                  # never near the ground
-    d2 = json.loads((tmp_path / "daemon.2.json").read_text())["summary"]
+    d2 = json.loads(run.daemon_file(2, "json").read_text())["summary"]
     assert d2["commands_sent"] > 100 and d2["stale_events"] == 1
