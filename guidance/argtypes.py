@@ -69,6 +69,17 @@ def seed(text: str) -> int:
     return _number(text, int, "an integer >= 0", lambda v: v >= 0)
 
 
+def seed_range(text: str) -> list[int]:
+    """Seeds: one N, or a range A-B (both included), A <= B, each >= 0."""
+    a, sep, b = text.partition("-")
+    if not sep:
+        return [seed(text)]
+    lo, hi = seed(a), seed(b)
+    if hi < lo:
+        raise argparse.ArgumentTypeError(f"must be N or A-B with A <= B, got {text}")
+    return list(range(lo, hi + 1))
+
+
 def positive_int(text: str) -> int:
     return _number(text, int, "an integer >= 1", lambda v: v >= 1)
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from guidance import argtypes, sitl
+from guidance import argtypes, autopilot_table, sitl
 from guidance.argtypes import OneLineParser, UsageError, json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
@@ -126,6 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="timed plans per state and planner (default 5, median kept)")
     bp.add_argument("--processes", type=argtypes.positive_int, metavar="N",
                     help="workers of the corpus rebuild (default: all cores)")
+
+    autopilot_table.add_arguments(bsub.add_parser(
+        "autopilots", help="the daemon on ArduPlane and PX4 SITL against the bundled vehicle, "
+                           "seed for seed: one table (slow: about 4 min per seed and case)"))
 
     sitl.add_arguments(sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one "
                                                     "mission and its report"))
@@ -266,6 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "mission":
             return cmd_mission(args)
         if args.command == "bench":
+            if args.bench == "autopilots":
+                return autopilot_table.cmd(args)
             return cmd_bench_planner(args)
         if args.command in ("experiment", "report"):
             from guidance.experiment import cli as experiment_cli

@@ -346,12 +346,15 @@ def fly_autopilot(cfg: Config, seed: int, vehicle: str, path: str | Path, report
     run = AutopilotRun(cfg, seed, vehicle, path, report, instance=instance, speedup=speedup)
     try:
         run.start_mission()
+        t_fly = time.monotonic()
         run.fly_for(cfg.scenario.duration_s, progress)
+        flight_wall_s = time.monotonic() - t_fly
         run.stop_camera()
     finally:
         run.close()
     summary = run.summary()
     summary["wall_s"] = time.monotonic() - t0
+    summary["speedup_achieved"] = (summary["duration_s"] or 0.0) / flight_wall_s  # as the sim's
     summary["report"] = str(report)
     Path(report, "summary.json").write_text(json.dumps(json_safe(summary), indent=1))
     return summary
