@@ -15,8 +15,9 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   or GLOBAL_POSITION_INT about the configured origin without it: position, ground speed,
   course; a sample older than the instant is predicted to it with the model) and the tracks
   predicted to it;
-- SET_ATTITUDE_TARGET streamed at 10 Hz of vehicle time: roll = the plan's bank for the current
-  step, pitch = yaw = 0, the profile's type_mask, thrust from ``guidance.thrust``;
+- SET_ATTITUDE_TARGET streamed at 10 Hz of vehicle time on the plan's grid
+  (``guidance.command_schedule``, which also says when the speed and height commands are
+  due): roll = the plan's bank for the current step, yaw = 0, the profile's type_mask;
 - HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
   controller (component 191).
 
@@ -61,6 +62,7 @@ import numpy as np
 
 from bridge import codec, detections, fields, profiles
 from bridge.clock import VehicleClock, VehicleRate
+from guidance.command_schedule import CommandSchedule
 from guidance.controller import GuidanceController
 from guidance.handover import Handover
 from guidance.models.kinematics import uav_step
@@ -132,23 +134,19 @@ class Daemon:
         self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m))
         self.assembler = detections.FrameAssembler()
         self.counters = DaemonCounters()
-        self.cmd_period_s = 1.0 / st.command_rate_hz
+        self.schedule = CommandSchedule(1.0 / st.command_rate_hz,
+                                        bank_slew_deg_s=st.bank_slew_deg_s, refresh_s=st.refresh_s)
         self._boot_zero_s = 0.0           # timeline time of boot time 0
         self._rate = VehicleRate()        # vehicle seconds per wall second, recent
         self._last_rx_wall: float | None = None
         self._fresh = False
         self._stale_since: float | None = None
         self._frame_t: dict[int, float] = {}
-        self._next_cmd_s: float | None = None
-        self._last_cmd_s: float | None = None
-        self._last_bank_rad: float | None = None
         self._stream_since_s: float | None = None
         self._next_hb_v: float | None = None
         self._next_hb_wall = 0.0
         self._vehicle_hb = None
         self._rates_asked = False
-        self._speed_sent: tuple[float, float] | None = None     # (t_s, m/s)
-        self._height_sent_s: float | None = None
         self._next_status_s: float | None = None
         self._next_flight_s = 0.0
         self._stop = False
@@ -199,8 +197,9 @@ class Daemon:
         now = self.clock.now_s
         if now is None or not self.ctl.started:
             return False
+        tick = self.schedule.next_s
         nxt = min(self.ctl.next_plan_s, self.ctl.next_sample_s,
-                  math.inf if self._next_cmd_s is None else self._next_cmd_s)
+                  math.inf if tick is None else tick)
         return now >= nxt - 1e-9
 
     # ---- receiving ----------------------------------------------------------------------
@@ -311,7 +310,7 @@ class Daemon:
         if not self.ctl.started:
             log.info("t=%.2f s: first position from the vehicle; mission clock starts", t_s)
         self.ctl.start(t_s, self._boot_zero_s)
-        self._next_cmd_s = t_s
+        self.schedule.start(t_s)
         self._next_hb_v = t_s
         self._next_status_s = t_s + self.settings.status_every_s
         self._stream_since_s = None
@@ -336,8 +335,7 @@ class Daemon:
             log.info(line)
             self._event(self.clock.now_s, self.handover.state)
         if self.handover.commanding and not was:
-            self._speed_sent = None                    # GUIDED forgets them: say them again
-            self._height_sent_s = None
+            self.schedule.forget()                     # GUIDED forgets them: say them again
             if self.speed_height is not None:
                 self.speed_height.reset()
 
@@ -421,10 +419,7 @@ class Daemon:
         plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
                              and height >= MIN_PLAN_HEIGHT_M else None)
         w1 = self.wall()
-        v1 = self._vehicle_now(w1)
-        self._send_command(max(t_p, v1))
-        self._next_cmd_s = t_p + self.cmd_period_s * math.floor((v1 - t_p) / self.cmd_period_s
-                                                                 + 1.0)
+        self._send_command(self.schedule.after_plan(t_p, self._vehicle_now(w1)))
         self.plans.append({"t_s": t_p, "ms": (w1 - w0) * 1e3, "latency_s": None,
                            "wait_ms": None if self._rate.last is None
                            else (w0 - self._rate.last[0]) * 1e3,
@@ -451,28 +446,20 @@ class Daemon:
         self._unfinished.clear()
 
     def _command(self, now: float) -> None:
-        ctl = self.ctl
-        if ctl.plan is None or self._next_cmd_s is None or now < self._next_cmd_s - 1e-9:
+        if self.ctl.plan is None:
             return
-        tau = self._next_cmd_s + self.cmd_period_s * math.floor(
-            (now - self._next_cmd_s) / self.cmd_period_s + 1e-9)       # latest tick <= now
-        if tau >= ctl.next_plan_s - 1e-9:
-            return                                     # that tick waits for the new plan
-        self._send_command(tau)
-        self._next_cmd_s = tau + self.cmd_period_s
+        tau = self.schedule.tick_due(now, self.ctl.next_plan_s)
+        if tau is not None:
+            self._send_command(tau)
+            self.schedule.ticked(tau)
 
     def _send_command(self, tau: float) -> None:
         """The setpoint for command tick ``tau``; speed and height commands when due."""
-        st, ho = self.settings, self.handover
+        st, ho, sched = self.settings, self.handover, self.schedule
         if not ho.streaming:
             return
         accel, bank = self.ctl.control_at(tau)
-        if st.bank_slew_deg_s > 0 and self._last_bank_rad is not None:
-            # a reversal as a ramp, not a step: an autopilot's roll loop overshoots a step
-            dt = self.cmd_period_s if self._last_cmd_s is None else max(tau - self._last_cmd_s,
-                                                                        0.0)
-            step = math.radians(st.bank_slew_deg_s) * dt
-            bank = min(max(bank, self._last_bank_rad - step), self._last_bank_rad + step)
+        bank = sched.bank(tau, bank)         # a ramp with --bank-slew: a roll loop overshoots
         target = round(self.ctl.planned_speed_at(tau), 1)   # the airspeed this step ends at
         pitch, thrust = 0.0, 0.0                         # not read under type_mask 198
         if self.speed_height is not None:
@@ -487,24 +474,18 @@ class Daemon:
             self.counters.commands_sent += 1
             if self._stream_since_s is None:
                 self._stream_since_s = tau
-        self._last_cmd_s = tau
-        self._last_bank_rad = bank
+        sched.sent(tau, bank)
         if tau >= self._next_flight_s:
             self._record_flight(tau, bank, target)
         if not ho.commanding:
             return
         p = self.profile
-        if p.speed_command is not None and (
-                self._speed_sent is None or self._speed_sent[1] != target
-                or tau - self._speed_sent[0] >= st.refresh_s):
+        if p.speed_command is not None and sched.speed_due(tau, target):
             self._send_long(p.change_speed(st.target_system, st.target_component, target,
                                            max(abs(accel), 0.1)))
-            self._speed_sent = (tau, target)
-        if p.altitude_command and (self._height_sent_s is None
-                                   or tau - self._height_sent_s >= st.refresh_s):
+        if p.altitude_command and sched.height_due(tau):
             self._send_long(p.change_altitude(st.target_system, st.target_component,
                                               self.cfg.scenario.altitude_m))
-            self._height_sent_s = tau
 
     def _speed_height_loop(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float):
         """(pitch_rad, thrust_norm) from the daemon's own loops, or (None, None) without a
@@ -514,8 +495,7 @@ class Daemon:
         climb = v.climb_m_s(tau)
         if airspeed is None or height is None:
             return None, None
-        dt = self.cmd_period_s if self._last_cmd_s is None else \
-            min(max(tau - self._last_cmd_s, 1e-3), 1.0)
+        dt = self.schedule.loop_dt(tau)
         roll = v.roll_rad(tau)
         return self.speed_height.step(dt, airspeed, height, 0.0 if climb is None else climb,
                                       bank_rad if roll is None else roll, airspeed_cmd_m_s,
