@@ -131,3 +131,32 @@ class VehicleRate:
             return None
         w, v = self._pairs[-1]
         return v + (wall_s - w) * self.rate
+
+
+class Silence:
+    """Whether telemetry flows, by the wall clock: silent once nothing came for ``after_s``
+    (a frozen or unplugged vehicle, whose own clock stops with it). Pure, fed by the caller."""
+
+    def __init__(self, after_s: float):
+        self.after_s = after_s
+        self.fresh = False                     # nothing heard yet counts as not flowing
+        self._last_wall: float | None = None
+        self._silent_since: float | None = None
+
+    def heard(self, wall_s: float) -> float | None:
+        """A stamp came at ``wall_s``: the length of the silence it ends, if it ends one."""
+        self._last_wall = wall_s
+        if self.fresh:
+            return None
+        self.fresh = True
+        gap = None if self._silent_since is None else wall_s - self._silent_since
+        self._silent_since = None
+        return gap
+
+    def went_silent(self, wall_s: float) -> bool:
+        """True once, at the first check after ``after_s`` without a stamp."""
+        if self.fresh and self._last_wall is not None and wall_s - self._last_wall > self.after_s:
+            self.fresh = False
+            self._silent_since = self._last_wall
+            return True
+        return False

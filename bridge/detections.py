@@ -180,6 +180,7 @@ class AssembledFrame:
 
     header: DetectionFrameHeader
     detections: tuple[DetectionReport, ...]
+    t_s: float | None = None          # the header's time on the caller's clock, if it gave one
 
     def to_tracker_frame(self, t_s: float | None = None):
         """The ``guidance.tracker.Frame`` (t_s, positions (n, 2), covs (n, 2, 2), footprint (4, 2)).
@@ -199,7 +200,8 @@ class AssembledFrame:
 class FrameAssembler:
     """Joins a DETECTION_FRAME and its ``det_count`` DETECTIONs (arriving in any order).
 
-    ``add`` returns an ``AssembledFrame`` when the last piece arrives, else None. At most
+    ``add`` returns an ``AssembledFrame`` when the last piece arrives, else None; the time
+    given with its header (``add(header, t_s)``) comes with it and is dropped with it. At most
     ``max_pending`` frames wait; the oldest incomplete one is dropped and counted (a lost
     DETECTION must not become "looked and saw nothing"). Duplicates of a finished frame and
     detections with an index past det_count are counted and ignored.
@@ -207,7 +209,7 @@ class FrameAssembler:
 
     def __init__(self, max_pending: int = 4, remember: int = 32):
         self.max_pending = max_pending
-        self._pending: OrderedDict[int, list] = OrderedDict()  # seq -> [header, {index: det}]
+        self._pending: OrderedDict[int, list] = OrderedDict()  # seq -> [header, {i: det}, t_s]
         self._done: OrderedDict[int, None] = OrderedDict()
         self._remember = remember
         self.completed = 0
@@ -215,14 +217,19 @@ class FrameAssembler:
         self.duplicates = 0
         self.inconsistent = 0
 
-    def add(self, item: DetectionFrameHeader | DetectionReport) -> AssembledFrame | None:
+    def snapshot(self) -> dict:
+        return {"completed": self.completed, "dropped_incomplete": self.dropped_incomplete,
+                "duplicates": self.duplicates}
+
+    def add(self, item: DetectionFrameHeader | DetectionReport,
+            t_s: float | None = None) -> AssembledFrame | None:
         seq = item.frame_seq
         if seq in self._done:
             self.duplicates += 1
             return None
         slot = self._pending.get(seq)
         if slot is None:
-            slot = self._pending[seq] = [None, {}]
+            slot = self._pending[seq] = [None, {}, None]
             while len(self._pending) > self.max_pending:
                 self._pending.popitem(last=False)
                 self.dropped_incomplete += 1
@@ -230,13 +237,13 @@ class FrameAssembler:
             if slot[0] is not None:
                 self.duplicates += 1
                 return None
-            slot[0] = item
+            slot[0], slot[2] = item, t_s
         else:
             if item.index in slot[1]:
                 self.duplicates += 1
                 return None
             slot[1][item.index] = item
-        header, dets = slot
+        header, dets, t_header = slot
         if header is None:
             return None
         for k in [k for k in dets if k >= header.det_count]:
@@ -249,4 +256,4 @@ class FrameAssembler:
         while len(self._done) > self._remember:
             self._done.popitem(last=False)
         self.completed += 1
-        return AssembledFrame(header, tuple(dets[i] for i in range(header.det_count)))
+        return AssembledFrame(header, tuple(dets[i] for i in range(header.det_count)), t_header)

@@ -16,6 +16,8 @@ import sys
 
 import bridge  # imports nothing else: an entry point sets MAVLINK20 first
 
+EXIT_BAD_INPUT = 2                 # every command's exit code for input it refuses
+
 
 class UsageError(Exception):
     """Bad input from the command line: reported as one line, exit code 2."""

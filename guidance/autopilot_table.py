@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from guidance import argtypes
-from guidance.argtypes import json_safe
+from guidance.argtypes import EXIT_BAD_INPUT, json_safe
 from guidance.config import Config, with_overrides
 from guidance.sitl import SitlFailed, SitlTimeout, default_config, fly
 from guidance.sitl_autopilot import (
@@ -34,8 +34,6 @@ from guidance.sitl_autopilot import (
     fly_autopilot,
 )
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
-
-EXIT_BAD_INPUT = 2
 
 CASES: dict[str, dict] = {
     "500m-1": {},

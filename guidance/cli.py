@@ -24,10 +24,8 @@ import numpy as np
 import yaml
 
 from guidance import argtypes, autopilot_table, sitl
-from guidance.argtypes import OneLineParser, UsageError, json_safe
+from guidance.argtypes import EXIT_BAD_INPUT, OneLineParser, UsageError, json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
-
-EXIT_BAD_INPUT = 2
 
 
 def _parse_value(text: str) -> Any:

@@ -1,51 +1,33 @@
-"""The guidance daemon, ``guidance --mavlink URL``: one loop on vehicle time.
-
-    guidance --mavlink URL [--config FILE] [--cue FILE] [--tlog FILE] [--signing-key FILE]
-             [--autopilot ardupilot|px4] [--record FILE] [--plan-deadline S]
-
-(the command line is ``guidance.daemon_cli``; this module is the loop).
+"""The guidance daemon, ``guidance --mavlink URL``: one loop on vehicle time (the command
+line is ``guidance.daemon_cli``; this module is the I/O shell around pure pieces).
 
 The loop (``Daemon.run``): receive with a deadline (``Link.recv``), decode (``bridge.codec``;
 a NaN or out-of-range field drops the message and is counted), feed every stamp to the
-``VehicleClock``, and step the ``GuidanceController`` (tracker and planner, no I/O):
+``VehicleClock``, and step the ``GuidanceController`` (tracker and planner):
 
-- each camera frame (DETECTION_FRAME + its DETECTIONs, assembled) steps the tracker;
+- each camera frame (DETECTION_FRAME + its DETECTIONs, assembled; on the vehicle's link or on
+  ``camera_link``, since ArduPlane forwards no dialect message) steps the tracker;
 - every ``planner.replan_period_s`` (4 s) of vehicle time, once that instant's frame is in (or
-  ``frame_wait_s`` has passed), a plan from the UAV state of that instant (LOCAL_POSITION_NED,
-  or GLOBAL_POSITION_INT about the configured origin without it: position, ground speed,
-  course; a sample older than the instant is predicted to it with the model) and the tracks
-  predicted to it;
-- SET_ATTITUDE_TARGET streamed at 10 Hz of vehicle time on the plan's grid
-  (``guidance.command_schedule``, which also says when the speed and height commands are
-  due): roll = the plan's bank for the current step, yaw = 0, the profile's type_mask;
+  ``frame_wait_s`` has passed), a plan from the vehicle's state at that instant
+  (``guidance.vehicle_state``: its own frame, measured airspeed and height above home; a
+  sample older than the instant predicted to it with the model) and the tracks predicted to
+  it; ``guidance.plan_ledger`` records it and how late it was;
+- SET_ATTITUDE_TARGET at 10 Hz of vehicle time on the plan's grid, and the speed and height
+  commands when due (``guidance.command_schedule``); who holds speed and height is the
+  profile's (``bridge.profiles``): ArduPlane's TECS, or on PX4 the daemon's own loops
+  (``guidance.speed_height``). No open-loop throttle ever goes to an autopilot. It commands
+  only while the heartbeat shows the control mode (``guidance.handover``: asks with backoff,
+  never fights a pilot who leaves it);
 - HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
   controller (component 191).
 
 Vehicle time only: the vehicle's own stamps (ATTITUDE, the positions, SYSTEM_TIME) move the
-clock; camera frames are placed on it and never move it. Two wall-clock rules: telemetry older
-than ``stale_after_s`` (1.5 s) of wall time stops the commands (logged) until it returns, and a
-plan's latency is measured as the vehicle time elapsed from the instant it answers to its end,
-estimated from the newest stamp and the vehicle-to-wall rate of the last seconds. A plan is
-late (a deadline miss) when that latency exceeds ``plan_deadline_s`` (0.5 s of vehicle time, a
-quarter of the planning step: the vehicle flew the previous plan's control that long). A stamp
-that goes back by more than a second means the vehicle rebooted: the tracker restarts from the
-cue and the schedule from that moment.
-
-Who holds speed and height (``bridge.profiles``, one state machine ``guidance.handover``
-for the mode): on ArduPlane (GUIDED) the autopilot's TECS: SET_ATTITUDE_TARGET carries the
-roll alone (type_mask 198), the planned airspeed goes as MAV_CMD_GUIDED_CHANGE_SPEED (the
-speed the plan's step ends at, slewed at the planned acceleration) and the mission height as
-MAV_CMD_GUIDED_CHANGE_ALTITUDE, each sent on entering GUIDED, on a change and every
-``refresh_s``. On PX4 (OFFBOARD), whose fixed-wing attitude mode takes pitch and thrust as
-they are, the daemon closes both loops itself (``guidance.speed_height``, on measured airspeed
-and height). No open-loop throttle ever goes to an autopilot. The daemon commands only while
-the heartbeat shows the control mode, asks for it with backoff, and never fights a pilot
-who leaves it.
-
-The state comes from the vehicle's own frame (``guidance.vehicle_state``): LOCAL_POSITION_NED
-about its EKF origin, the measured airspeed, the height above home (which the planner's camera
-model uses). Camera frames come on the vehicle's link or on a link of their own
-(``camera_link``: ArduPlane does not forward the dialect's messages).
+clock; camera frames are placed on it and never move it. Two wall-clock rules: telemetry
+silent for ``stale_after_s`` (1.5 s) of wall time stops the commands until it returns
+(``bridge.clock.Silence``), and a plan is late when its first setpoint left more than
+``plan_deadline_s`` (0.5 s) of vehicle time after its instant, estimated from the newest
+stamp and the vehicle-to-wall rate (``bridge.clock.VehicleRate``). A stamp that goes back by
+more than a second means the vehicle rebooted: the tracker restarts from the cue.
 """
 
 from __future__ import annotations
@@ -55,23 +37,24 @@ import json
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
 from bridge import codec, detections, fields, profiles
-from bridge.clock import VehicleClock, VehicleRate
+from bridge.clock import Silence, VehicleClock, VehicleRate
 from guidance.command_schedule import CommandSchedule
 from guidance.controller import GuidanceController
+from guidance.daemon_settings import DaemonCounters, DaemonSettings
 from guidance.handover import Handover
 from guidance.models.kinematics import uav_step
+from guidance.plan_ledger import PlanLedger
 from guidance.speed_height import SpeedHeightController
 from guidance.vehicle_state import VehicleState
 
 log = logging.getLogger("guidance")
 
-EXIT_BAD_INPUT = 2
 TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
                       "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
                       "SYSTEM_TIME": 1.0}
@@ -80,37 +63,6 @@ STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME
 MAX_BATCH = 64               # messages handled between two services of the schedule
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
 FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
-
-
-@dataclass(frozen=True)
-class DaemonSettings:
-    profile: str = "ardupilot"
-    target_system: int = 1
-    target_component: int = 1
-    command_rate_hz: float = 10.0
-    heartbeat_period_s: float = 1.0
-    stale_after_s: float = 1.5            # wall
-    plan_deadline_s: float = 0.5          # vehicle
-    frame_wait_s: float = 0.2             # vehicle
-    set_mode: bool = True
-    request_rates: bool = True
-    refresh_s: float = 10.0               # vehicle seconds between repeats of speed/height
-    bank_slew_deg_s: float = 0.0          # > 0: the commanded bank moves at most this fast
-    status_every_s: float = 50.0          # vehicle seconds between status lines
-
-
-@dataclass
-class DaemonCounters:
-    commands_sent: int = 0                # SET_ATTITUDE_TARGET
-    other_commands_sent: int = 0          # COMMAND_LONG / COMMAND_INT
-    acks: dict = field(default_factory=dict)          # "command:result" -> count
-    rejected_fields: dict = field(default_factory=dict)
-    frames: int = 0
-    frames_rejected: int = 0
-    stale_events: int = 0
-    reboots: int = 0
-    skipped_plans: int = 0
-    plans_without_frame: int = 0          # planned after frame_wait_s without that frame
 
 
 class Daemon:
@@ -138,10 +90,7 @@ class Daemon:
                                         bank_slew_deg_s=st.bank_slew_deg_s, refresh_s=st.refresh_s)
         self._boot_zero_s = 0.0           # timeline time of boot time 0
         self._rate = VehicleRate()        # vehicle seconds per wall second, recent
-        self._last_rx_wall: float | None = None
-        self._fresh = False
-        self._stale_since: float | None = None
-        self._frame_t: dict[int, float] = {}
+        self.silence = Silence(st.stale_after_s)
         self._stream_since_s: float | None = None
         self._next_hb_v: float | None = None
         self._next_hb_wall = 0.0
@@ -150,13 +99,14 @@ class Daemon:
         self._next_status_s: float | None = None
         self._next_flight_s = 0.0
         self._stop = False
-        self.energy_reported_wh: float | None = None
-        self.power_reported_w: float | None = None
         self.samples: list = []
-        self.plans: list = []
+        self.ledger = PlanLedger(st.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
-        self._unfinished: list = []       # plans whose latency waits for the rate
         self.events: list = []
+
+    @property
+    def plans(self) -> list[dict]:
+        return self.ledger.plans
 
     # ---- the loop -----------------------------------------------------------------------
     def stop(self) -> None:
@@ -239,10 +189,7 @@ class Daemon:
         elif mtype == "HOME_POSITION":
             v.on_home(value)
         elif mtype == "BATTERY_STATUS":
-            if value.energy_consumed_wh is not None:
-                self.energy_reported_wh = value.energy_consumed_wh
-            if value.voltage_v is not None and value.current_a is not None:
-                self.power_reported_w = value.voltage_v * value.current_a        # P = U I
+            v.on_battery(value)
         elif mtype == "COMMAND_ACK":
             key = f"{value.command}:{value.result}"
             self.counters.acks[key] = self.counters.acks.get(key, 0) + 1
@@ -253,8 +200,7 @@ class Daemon:
                 log.info("command %d refused by the vehicle (result %d)", value.command,
                          value.result)
         elif mtype == "DETECTION_FRAME":
-            self._frame_t[value.frame_seq] = self._timeline(value.time_boot_s)
-            self._on_frame_part(value)
+            self._on_frame_part(value, self._timeline(value.time_boot_s))
         elif mtype == "DETECTION":
             self._on_frame_part(value)
         if not self.ctl.started and v.latest is not None:
@@ -277,15 +223,11 @@ class Daemon:
             log.info("rejected a time stamp: %s", e)
             return False
         wall = self.wall()
-        self._last_rx_wall = wall
-        if not self._fresh:
-            if self._stale_since is not None:
-                log.info("t=%.2f s: telemetry back after %.1f s: commanding again",
-                         reading.t_s, wall - self._stale_since)
-                self._event(reading.t_s, "telemetry back")
-                self._rate.clear()                 # the pause is not a rate
-            self._fresh = True
-            self._stale_since = None
+        gap = self.silence.heard(wall)
+        if gap is not None:
+            log.info("t=%.2f s: telemetry back after %.1f s: commanding again", reading.t_s, gap)
+            self._event(reading.t_s, "telemetry back")
+            self._rate.clear()                     # the pause is not a rate
         if reading.rebooted:
             self._boot_zero_s = reading.t_s - reading.boot_s
             self.counters.reboots += 1
@@ -293,7 +235,6 @@ class Daemon:
                      "restarting the tracker from the cue", reading.t_s, reading.boot_s)
             self._event(reading.t_s, "reboot")
             self.assembler = detections.FrameAssembler()
-            self._frame_t.clear()
             self.vehicle.clear()
             self._rate.clear()
             self._start_mission(reading.t_s)
@@ -339,17 +280,15 @@ class Daemon:
             if self.speed_height is not None:
                 self.speed_height.reset()
 
-    def _on_frame_part(self, part) -> None:
-        done = self.assembler.add(part)
-        if done is None:
-            return
-        t = self._frame_t.pop(done.header.frame_seq, None)
-        if t is None or not self.ctl.started:
+    def _on_frame_part(self, part, t_s: float | None = None) -> None:
+        """A piece of a camera frame; a header comes with its time on the timeline."""
+        done = self.assembler.add(part, t_s)
+        if done is None or done.t_s is None or not self.ctl.started:
             return
         self.counters.frames += 1
-        if not self.ctl.add_frame(done.to_tracker_frame(t)):
+        if not self.ctl.add_frame(done.to_tracker_frame(done.t_s)):
             self.counters.frames_rejected += 1
-            log.info("tracker rejected the frame at t=%.2f s: %s", t,
+            log.info("tracker rejected the frame at t=%.2f s: %s", done.t_s,
                      self.ctl.tracker.stats.last_rejection)
 
     # ---- the schedule -------------------------------------------------------------------
@@ -361,15 +300,12 @@ class Daemon:
     def _service(self) -> None:
         wall = self.wall()
         st = self.settings
-        if self._fresh and self._last_rx_wall is not None \
-                and wall - self._last_rx_wall > st.stale_after_s:
-            self._fresh = False
-            self._stale_since = self._last_rx_wall
+        if self.silence.went_silent(wall):
             self.counters.stale_events += 1
             log.info("t=%.2f s: no telemetry for %.1f s: stopped commanding",
                      self.clock.now_s, st.stale_after_s)
             self._event(self.clock.now_s, "telemetry lost")
-        if self._fresh and self.ctl.started:
+        if self.silence.fresh and self.ctl.started:
             now = self.clock.now_s
             skipped = self.ctl.skip_to(now)
             if skipped:
@@ -420,30 +356,19 @@ class Daemon:
                              and height >= MIN_PLAN_HEIGHT_M else None)
         w1 = self.wall()
         self._send_command(self.schedule.after_plan(t_p, self._vehicle_now(w1)))
-        self.plans.append({"t_s": t_p, "ms": (w1 - w0) * 1e3, "latency_s": None,
-                           "wait_ms": None if self._rate.last is None
-                           else (w0 - self._rate.last[0]) * 1e3,
-                           "missed": None, "frames_per_step": plan.frames_per_step,
-                           "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
-                           "uav": uav.tolist(), "controls": plan.controls.tolist()})
-        # when its first command left, in vehicle time: the newest stamp then, plus the wall
-        # time since it came, at the vehicle-to-wall rate (worked out later if not known yet:
-        # the first plan, the first after a pause)
-        anchor = self._rate.last or (w1, self.clock.now_s)
-        self._unfinished.append((len(self.plans) - 1, anchor, w1))
+        self.ledger.add({"t_s": t_p, "ms": (w1 - w0) * 1e3,
+                         "wait_ms": None if self._rate.last is None
+                         else (w0 - self._rate.last[0]) * 1e3,
+                         "frames_per_step": plan.frames_per_step,
+                         "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
+                         "uav": uav.tolist(), "controls": plan.controls.tolist()},
+                        self._rate.last or (w1, self.clock.now_s), w1)
         self._finish_latencies()
 
     def _finish_latencies(self, final: bool = False) -> None:
-        if not self._unfinished or not (final or self._rate.known):
-            return
-        for i, (w_anchor, v_anchor), w_end in self._unfinished:
-            p = self.plans[i]
-            p["latency_s"] = v_anchor + (w_end - w_anchor) * self._rate.rate - p["t_s"]
-            p["missed"] = p["latency_s"] > self.settings.plan_deadline_s
-            if p["missed"]:
-                log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
-                         p["t_s"], p["latency_s"] - self.settings.plan_deadline_s, p["ms"])
-        self._unfinished.clear()
+        for p in self.ledger.finish(self._rate.rate, self._rate.known, final):
+            log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
+                     p["t_s"], p["latency_s"] - self.ledger.deadline_s, p["ms"])
 
     def _command(self, now: float) -> None:
         if self.ctl.plan is None:
@@ -458,8 +383,10 @@ class Daemon:
         st, ho, sched = self.settings, self.handover, self.schedule
         if not ho.streaming:
             return
-        accel, bank = self.ctl.control_at(tau)
-        bank = sched.bank(tau, bank)         # a ramp with --bank-slew: a roll loop overshoots
+        accel, plan_bank = self.ctl.control_at(tau)
+        if st.bank_lead_s > 0:               # the autopilot's roll lags: lead it by as much
+            plan_bank = self.ctl.control_at(tau + st.bank_lead_s)[1]
+        bank = sched.bank(tau, plan_bank)    # a ramp with --bank-slew: a roll loop overshoots
         target = round(self.ctl.planned_speed_at(tau), 1)   # the airspeed this step ends at
         pitch, thrust = 0.0, 0.0                         # not read under type_mask 198
         if self.speed_height is not None:
@@ -491,13 +418,11 @@ class Daemon:
         """(pitch_rad, thrust_norm) from the daemon's own loops, or (None, None) without a
         fresh measured airspeed and height."""
         v = self.vehicle
-        airspeed, height = v.airspeed_m_s(tau), v.height_m(tau)
-        climb = v.climb_m_s(tau)
+        airspeed, height, climb, roll = (v.airspeed_m_s(tau), v.height_m(tau), v.climb_m_s(tau),
+                                         v.roll_rad(tau))
         if airspeed is None or height is None:
             return None, None
-        dt = self.schedule.loop_dt(tau)
-        roll = v.roll_rad(tau)
-        return self.speed_height.step(dt, airspeed, height, 0.0 if climb is None else climb,
+        return self.speed_height.step(self.schedule.loop_dt(tau), airspeed, height, climb or 0.0,
                                       bank_rad if roll is None else roll, airspeed_cmd_m_s,
                                       self.cfg.scenario.altitude_m)
 
@@ -508,8 +433,7 @@ class Daemon:
                             "commanding": self.handover.commanding, "bank_cmd_rad": bank_rad,
                             "airspeed_cmd_m_s": airspeed_cmd_m_s, "roll_rad": v.roll_rad(tau),
                             "airspeed_m_s": v.airspeed_m_s(tau), "height_m": v.height_m(tau),
-                            "energy_wh": self.energy_reported_wh,
-                            "power_w": self.power_reported_w})
+                            "energy_wh": v.energy_wh, "power_w": v.power_w})
 
     def _send_long(self, msg) -> None:
         if self.link.send(msg):
@@ -521,12 +445,11 @@ class Daemon:
             return
         if st.request_rates and not self._rates_asked:
             self._rates_asked = True
+            ids = (st.target_system, st.target_component)
             for name, hz in TELEMETRY_RATES_HZ.items():
-                self._send_long(codec.encode_set_message_interval(
-                    st.target_system, st.target_component, codec.MSG_ID[name], hz))
+                self._send_long(codec.encode_set_message_interval(*ids, codec.MSG_ID[name], hz))
             for name in ONE_SHOT:
-                self._send_long(codec.encode_request_message(
-                    st.target_system, st.target_component, codec.MSG_ID[name]))
+                self._send_long(codec.encode_request_message(*ids, codec.MSG_ID[name]))
         streamed = 0.0 if self._stream_since_s is None else now - self._stream_since_s
         if self.ctl.plan is not None and self.handover.ask_now(now, streamed):
             log.info("t=%.2f s: asking the vehicle for %s (request %d)", now,
@@ -535,14 +458,15 @@ class Daemon:
 
     def _heartbeat(self, wall: float) -> None:
         now = self.clock.now_s
-        due = (self._fresh and self._next_hb_v is not None and now >= self._next_hb_v) or \
-            (not self._fresh and wall >= self._next_hb_wall)
+        fresh = self.silence.fresh
+        due = (fresh and self._next_hb_v is not None and now >= self._next_hb_v) or \
+            (not fresh and wall >= self._next_hb_wall)
         if not due:
             return
         self.link.send(codec.encode_heartbeat(codec.MAV_TYPE_ONBOARD_CONTROLLER,
                                               codec.MAV_AUTOPILOT_INVALID, 0, 0))
         self._next_hb_wall = wall + self.settings.heartbeat_period_s
-        if self._fresh and now is not None:
+        if fresh and now is not None:
             self._next_hb_v = now + self.settings.heartbeat_period_s
 
     def _status(self, now: float) -> None:
@@ -550,40 +474,27 @@ class Daemon:
         means, covs = self.ctl.estimate(now)
         sd = ", ".join(f"{math.sqrt(np.trace(c[:2, :2])):.0f}" for c in covs)
         log.info("t=%.0f s: %s, %d plans (%d late), %d commands, %d frames, track sd %s m",
-                 now, self.handover.state, len(self.plans),
-                 sum(bool(p["missed"]) for p in self.plans), self.counters.commands_sent,
-                 self.counters.frames, sd)
+                 now, self.handover.state, len(self.plans), self.ledger.late,
+                 self.counters.commands_sent, self.counters.frames, sd)
 
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:
         self._finish_latencies(final=True)
-        ms = [p["ms"] for p in self.plans]
-        lat = [p["latency_s"] for p in self.plans]
         return {
-            "plans": len(self.plans),
-            "plan_ms_median": float(np.median(ms)) if ms else None,
-            "plan_ms_max": float(np.max(ms)) if ms else None,
-            "plan_latency_s_median": float(np.median(lat)) if lat else None,
-            "plan_latency_s_max": float(np.max(lat)) if lat else None,
-            "deadline_misses": int(sum(bool(p["missed"]) for p in self.plans)),
-            "plan_deadline_s": self.settings.plan_deadline_s,
-            "energy_reported_wh": self.energy_reported_wh,
+            **self.ledger.summary(),
+            "energy_reported_wh": self.vehicle.energy_wh,
             "tracker_restarts": self.ctl.restarts,
             "tracker": asdict(self.ctl.tracker.stats) if self.ctl.tracker else None,
             "clock": {"reboots": self.clock.reboots, "reordered": self.clock.reordered},
-            "assembler": {"completed": self.assembler.completed,
-                          "dropped_incomplete": self.assembler.dropped_incomplete,
-                          "duplicates": self.assembler.duplicates},
+            "assembler": self.assembler.snapshot(),
             "link": self.link.counters.snapshot(),
             "signing": None if (s := self.link.signing_counters()) is None else asdict(s),
-            "handover": {"state": self.handover.state, "requests": self.handover.requests,
-                         "refusals": self.handover.refusals,
-                         "entries": self.handover.entries, "exits": self.handover.exits},
+            "handover": self.handover.snapshot(),
             "position_source": self.vehicle.source,
             **asdict(self.counters),
         }
 
     def write_record(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps({"summary": self.summary(), "samples": self.samples,
-                                          "plans": self.plans, "events": self.events,
+                                          "plans": self.ledger.plans, "events": self.events,
                                           "flight": self.flight}))

@@ -17,7 +17,9 @@ import time
 import numpy as np
 
 from guidance import argtypes
-from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
+from guidance.argtypes import EXIT_BAD_INPUT
+from guidance.daemon import Daemon
+from guidance.daemon_settings import DaemonSettings
 
 log = logging.getLogger("guidance")
 
@@ -54,6 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="DEG_S", help="ramp bank reversals at this many degrees per second "
                    "of vehicle time (an autopilot's roll loop overshoots a step; default 0: "
                    "the plan's bank at once, as the paper's model)")
+    p.add_argument("--bank-lead", type=argtypes.nonnegative_number, default=0.0, metavar="S",
+                   help="command each planned bank S vehicle seconds early, to meet an "
+                        "autopilot's roll lag (ArduPlane SITL: 0.6; default 0: the paper's "
+                        "model, bank at once)")
     p.add_argument("--target-system", type=argtypes.system_id, default=1, metavar="N",
                    help="the vehicle's system id (default 1)")
     p.add_argument("--sysid", type=argtypes.system_id, default=1, metavar="N",
@@ -105,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
                                   plan_deadline_s=args.plan_deadline,
                                   set_mode=not args.no_set_mode,
-                                  bank_slew_deg_s=args.bank_slew)
+                                  bank_slew_deg_s=args.bank_slew,
+                                  bank_lead_s=args.bank_lead)
         daemon = Daemon(None, cfg, prior, settings)
         # warmed up before the links open: an autopilot's telemetry queued behind a slow
         # start (its serial port drains at its baud rate) would stay seconds late for good

@@ -57,6 +57,10 @@ class Handover:
         return self.state in (ASKING, IN_CONTROL) or (self.state == PILOT
                                                      and self.stream_outside_mode)
 
+    def snapshot(self) -> dict:
+        return {"state": self.state, "requests": self.requests, "refusals": self.refusals,
+                "entries": self.entries, "exits": self.exits}
+
     def on_heartbeat(self, t_s: float, in_mode: bool) -> str | None:
         """A heartbeat of the vehicle at vehicle time ``t_s``; a log line on a transition."""
         before = self.state

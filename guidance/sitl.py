@@ -33,7 +33,7 @@ import numpy as np
 import yaml
 
 from guidance import argtypes
-from guidance.argtypes import json_safe
+from guidance.argtypes import EXIT_BAD_INPUT, json_safe
 from guidance.children import child_env as _env
 from guidance.children import python_cmd, stop_process
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
@@ -47,7 +47,6 @@ from guidance.sitl_autopilot import (
 )
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
 
-EXIT_BAD_INPUT = 2
 DEFAULT_SPEEDUP = 20.0
 DEFAULT_REPORT_DIR = "sitl_report"
 STARTUP_ALLOWANCE_S = 60.0       # wall seconds for two interpreters to start and find each other

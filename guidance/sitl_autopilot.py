@@ -64,6 +64,12 @@ AIRFRAME_ENVELOPE = {
             "uav.initial_speed_m_s": 12.0, "uav.max_bank_deg": 28.0},
 }
 BANK_SLEW_DEG_S = {"arduplane": 0.0, "px4": 45.0}   # PX4's reversals ramped (its roll: 28.1 deg)
+# ArduPlane SITL's roll follows a bank step after 0.56 s (63 %) / 0.70 s (90 %), with 11 %
+# overshoot (seed 0, 125 reversals): commanded vs flown roll is 16.4 deg RMS as sent, 5.0 deg
+# 0.6 s later. Leading it by 0.6 s (``--bank-lead``) was measured on seeds 0-3, two of them
+# better and two worse (mean error 19/14/22/48 m with the lead, 14-61/85-115/14/20 m without,
+# on a loaded machine): not proven, so the missions fly the plan's timing, as the paper's model.
+BANK_LEAD_S = {"arduplane": 0.0, "px4": 0.0}
 PX4_PARAMS = {"FW_AIRSPD_TRIM": 12.0, "FW_AIRSPD_MAX": 13.0}
 
 
@@ -179,7 +185,8 @@ class AutopilotRun:
                          "--config", r / "config.yaml", "--cue", r / "cue.yaml",
                          "--tlog", self.daemon_file(n, "tlog"),
                          "--record", self.daemon_file(n, "json"), "--bank-slew",
-                         BANK_SLEW_DEG_S[self.name], "--wait-cue", CUE_WAIT_S, *extra),
+                         BANK_SLEW_DEG_S[self.name], "--bank-lead", BANK_LEAD_S[self.name],
+                         "--wait-cue", CUE_WAIT_S, *extra),
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=open(self.daemon_file(n, "log"), "wb"), env=self._env)
         self.daemons.append(d)

@@ -61,6 +61,8 @@ class VehicleState:
         self._climb: tuple[float, float] | None = None
         self._roll: tuple[float, float] | None = None
         self._origin_said = False
+        self.energy_wh: float | None = None               # the battery's own count, if any
+        self.power_w: float | None = None                 # its voltage x current, if given
 
     def clear(self) -> None:
         """A reboot: the vehicle's samples are of another timeline."""
@@ -101,6 +103,12 @@ class VehicleState:
 
     def on_attitude(self, t_s: float, att) -> None:
         self._roll = (t_s, att.roll_rad)
+
+    def on_battery(self, battery) -> None:
+        if battery.energy_consumed_wh is not None:
+            self.energy_wh = battery.energy_consumed_wh
+        if battery.voltage_v is not None and battery.current_a is not None:
+            self.power_w = battery.voltage_v * battery.current_a              # P = U I
 
     def on_origin(self, origin) -> None:
         self.vehicle_origin = origin

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.clock import WRAP_S, VehicleClock, VehicleRate
+from bridge.clock import WRAP_S, Silence, VehicleClock, VehicleRate
 from bridge.fields import FieldError
 
 pytestmark = pytest.mark.unit
@@ -72,3 +72,15 @@ def test_vehicle_rate_from_the_recent_window():
     r.add(200.0, 50.0)
     r.add(200.01, 50.1)                       # too short a span: the old rate stays
     assert r.rate == pytest.approx(2.0) and not r.known
+
+
+def test_silence_goes_once_after_its_time_and_reports_the_gap_it_ends():
+    s = Silence(1.5)
+    assert not s.fresh and not s.went_silent(100.0)          # nothing heard: nothing to lose
+    assert s.heard(0.0) is None and s.fresh                   # the first stamp ends no gap
+    assert not s.went_silent(1.5)                             # 1.5 s is not yet silence
+    assert s.went_silent(1.51) and not s.fresh
+    assert not s.went_silent(5.0)                             # said once
+    assert s.heard(4.0) == pytest.approx(4.0)                 # silent since the last stamp
+    assert s.heard(4.1) is None and s.fresh
+    assert not s.went_silent(5.6) and s.went_silent(5.7)

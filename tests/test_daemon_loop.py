@@ -106,10 +106,10 @@ class ScriptedVehicle:
             self.wall.t += w.dt_s / 20.0
 
 
-def _rig(profile="ardupilot", mode=0):
+def _rig(profile="ardupilot", mode=0, **settings):
     cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
     link, wall = FakeLink(), Clock()
-    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(profile=profile),
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(profile=profile, **settings),
                wall_clock=wall)
     return d, link, wall, ScriptedVehicle(cfg, d, link, wall, mode)
 
@@ -228,7 +228,7 @@ def test_stale_telemetry_stops_commands_and_heartbeats_go_on():
     for _ in range(40):                                       # 4 s of wall time, silence
         wall.t += 0.1
         d.step(wall())
-    assert d.counters.stale_events == 1 and not d._fresh
+    assert d.counters.stale_events == 1 and not d.silence.fresh
     assert len(link.of_type("SET_ATTITUDE_TARGET")) == n_cmd
     assert len(link.of_type("HEARTBEAT")) >= n_hb + 3         # 1 Hz of wall time now
     v.fly(1.0)
@@ -253,3 +253,19 @@ def test_bad_fields_are_counted_and_do_not_move_the_clock():
                                           "GLOBAL_POSITION_INT": 1}
     v.fly(1.0)
     assert np.isfinite(d.ctl.estimate(d.clock.now_s)[0]).all()
+
+
+@pytest.mark.parametrize("lead_s", [0.0, 0.6, 1.3])
+def test_bank_lead_commands_each_planned_bank_that_much_early(lead_s):
+    d, link, wall, v = _rig(mode=codec.ARDUPLANE_MODE_GUIDED, bank_lead_s=lead_s)
+    v.fly(3.9)                                                   # within the first plan
+    (plan,) = d.plans
+    cmds = link.of_type("SET_ATTITUDE_TARGET")
+    assert len(cmds) >= 35
+    for c in cmds:
+        t = c.time_boot_ms / 1000.0 - plan["t_s"] + lead_s
+        k = min(int(math.floor(t / 2.0 + 1e-9)), len(plan["controls"]) - 1)
+        assert codec.decode(c).roll_rad == pytest.approx(plan["controls"][k][1], abs=1e-6)
+    if lead_s > 0:           # the plan's reversals really are moved: some ticks differ
+        assert any(codec.decode(c).roll_rad != pytest.approx(
+            plan["controls"][int(c.time_boot_ms / 2000.0)][1], abs=1e-6) for c in cmds)

@@ -1,0 +1,62 @@
+"""The daemon's record of its plans, and how late each one was: no I/O, no clock.
+
+A plan for instant ``t_s`` is late when its first setpoint left more than ``deadline_s`` of
+vehicle time after ``t_s``. The daemon knows when that was in wall time only; in vehicle time
+it is the newest stamp then (the anchor: wall and vehicle time of that stamp) plus the wall
+time since, at the vehicle-to-wall rate (``bridge.clock.VehicleRate``). The rate is not
+always known when the plan is made (the first plan, the first after a pause): the plan then
+waits in ``unfinished`` until it is, or until the record is closed (``finish(final=True)``,
+at the last rate seen).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class PlanLedger:
+    def __init__(self, deadline_s: float):
+        self.deadline_s = deadline_s
+        self.plans: list[dict] = []
+        self._unfinished: list[tuple[int, tuple[float, float], float]] = []
+
+    def add(self, record: dict, anchor: tuple[float, float], sent_wall_s: float) -> dict:
+        """A plan (``record`` has its ``t_s``) whose first setpoint left at ``sent_wall_s``;
+        ``anchor`` = (wall s, vehicle s) of the newest stamp then. Its latency comes with
+        the next ``finish``."""
+        record = {**record, "latency_s": None, "missed": None}
+        self.plans.append(record)
+        self._unfinished.append((len(self.plans) - 1, anchor, sent_wall_s))
+        return record
+
+    def finish(self, rate: float, known: bool, final: bool = False) -> list[dict]:
+        """Work out the waiting latencies if the rate is ``known`` (or at ``final``, with
+        ``rate`` as it is); the plans found late."""
+        if not self._unfinished or not (final or known):
+            return []
+        late = []
+        for i, (w_anchor, v_anchor), w_end in self._unfinished:
+            p = self.plans[i]
+            p["latency_s"] = v_anchor + (w_end - w_anchor) * rate - p["t_s"]
+            p["missed"] = p["latency_s"] > self.deadline_s
+            if p["missed"]:
+                late.append(p)
+        self._unfinished.clear()
+        return late
+
+    @property
+    def late(self) -> int:
+        return sum(bool(p["missed"]) for p in self.plans)
+
+    def summary(self) -> dict:
+        ms = [p["ms"] for p in self.plans]
+        lat = [p["latency_s"] for p in self.plans if p["latency_s"] is not None]
+        return {
+            "plans": len(self.plans),
+            "plan_ms_median": float(np.median(ms)) if ms else None,
+            "plan_ms_max": float(np.max(ms)) if ms else None,
+            "plan_latency_s_median": float(np.median(lat)) if lat else None,
+            "plan_latency_s_max": float(np.max(lat)) if lat else None,
+            "deadline_misses": self.late,
+            "plan_deadline_s": self.deadline_s,
+        }
