@@ -113,6 +113,9 @@ def measure(todo: list[Job], paths: dict[str, Path], out: Path, instance: int,
     out.mkdir(parents=True, exist_ok=True)
     rows_path = out / "rows.jsonl"
     rows = load_rows(rows_path)
+    whole = "".join(json.dumps(r) + "\n" for r in rows)
+    if rows_path.exists() and rows_path.read_text() != whole:
+        rows_path.write_text(whole)              # a torn last line off, before appending
     done = {(r["case"], r["vehicle"], r["seed"]) for r in rows}
     left = [j for j in todo if j.key not in done]
     progress(f"{len(todo) - len(left)} of {len(todo)} runs already in {rows_path}; "
