@@ -49,7 +49,9 @@ from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
 
 DEFAULT_SPEEDUP = 20.0
 DEFAULT_REPORT_DIR = "sitl_report"
-STARTUP_ALLOWANCE_S = 60.0       # wall seconds for two interpreters to start and find each other
+# wall seconds for two interpreters to start and find each other: a fresh checkout's first run
+# compiles the numeric kernels (6 s idle, over 60 s on a loaded 2-core machine; cached after)
+STARTUP_ALLOWANCE_S = 300.0
 
 
 class SitlTimeout(TimeoutError):

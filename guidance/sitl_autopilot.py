@@ -45,6 +45,9 @@ PROFILE = {"arduplane": "ardupilot", "px4": "px4"}
 DEFAULT_AUTOPILOT_SPEEDUP = 10.0  # ArduPlane is exact at 10x; PX4's lockstep gives about 8.7x
 CUE_WAIT_S = 60.0                 # wall seconds for the camera to place the targets
 HANDOVER_WAIT_S = 60.0            # wall seconds for the daemon to start and take control
+# wall seconds for a daemon to load and warm up: a fresh checkout's first run compiles the
+# numeric kernels, which took 80 s on a loaded 2-core machine (6 s idle; cached after)
+DAEMON_START_S = 300.0
 CONTROL_MODE = {"arduplane": "GUIDED", "px4": "OFFBOARD"}
 # PX4's SIH airplane (airframe 10041: 0.3 kg, 6 N of thrust) cannot fly the paper's 16-25 m/s:
 # at full throttle it holds about 13.5 m/s level (FW_AIRSPD_MIN 10, TRIM 15, MAX 20 in its
@@ -192,7 +195,7 @@ class AutopilotRun:
         self.daemons.append(d)
         return d
 
-    def wait_daemon_ready(self, backstop_s: float = CUE_WAIT_S) -> None:
+    def wait_daemon_ready(self, backstop_s: float = DAEMON_START_S) -> None:
         """Until the newest daemon has started up and waits for the cue (its log says so)."""
         log_path = self.daemon_file(len(self.daemons), "log")
         deadline = time.monotonic() + backstop_s
@@ -201,7 +204,8 @@ class AutopilotRun:
                 raise AutopilotRunFailed(f"the daemon exited with {self.daemons[-1].returncode}"
                                          f": {_tail(log_path)}")
             if time.monotonic() > deadline:
-                raise AutopilotRunFailed(f"the daemon did not start within {backstop_s:g} s")
+                raise AutopilotRunFailed(f"the daemon did not start within {backstop_s:g} s: "
+                                         f"{_tail(log_path)}")
             time.sleep(0.05)
 
     def daemon_file(self, n: int, ext: str) -> Path:
