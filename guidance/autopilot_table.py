@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -104,7 +105,9 @@ def run_job(job: Job, paths: dict[str, Path], out: Path, instance: int) -> dict:
         raise
     except (SitlTimeout, SitlFailed, AutopilotRunFailed, SitlVehicleError) as e:
         return {**head, "failed": str(e)}
-    return {**head, **{k: s[k] for k in KEYS}, "sim": {k: ref[k] for k in SIM_KEYS}}
+    # the machine's load when the run ended: a run beside other work is not a clean figure
+    return {**head, **{k: s[k] for k in KEYS}, "sim": {k: ref[k] for k in SIM_KEYS},
+            "load_1min": os.getloadavg()[0]}
 
 
 def measure(todo: list[Job], paths: dict[str, Path], out: Path, instance: int,
@@ -181,6 +184,7 @@ def aggregate(rows: list[dict]) -> list[dict]:
                 "wall_s": _mean(r["wall_s"] for r in rs),
                 "sim_wall_s": _mean(r["wall_s"] for r in sim),
                 "speedup_achieved": _mean(r["speedup_achieved"] for r in rs),
+                "load_1min_max": max((r.get("load_1min") or 0.0) for r in rs),
             })
     return out
 
@@ -194,7 +198,7 @@ def format_table(summary: list[dict]) -> str:
     head = ("| case | autopilot | seeds | failed | crashed | error m (bundled) "
             "| observed % (bundled) | lost at end | energy Wh: battery / Table I (bundled) "
             "| roll err deg: median / p90 / p90 settled | alt dev m max | airspeed m/s "
-            "| roll max deg | late plans (bundled) | wall s (bundled) | speedup |")
+            "| roll max deg | late plans (bundled) | wall s (bundled) | speedup | load max |")
     lines = [head, "|" + "---|" * head.count(" | ") + "---|"]
     for a in summary:
         lines.append(
@@ -212,7 +216,7 @@ def format_table(summary: list[dict]) -> str:
             f"| {_f(a['roll_deg_max'])} "
             f"| {a['late_plans']}/{a['plans']} ({a['sim_late_plans']}) "
             f"| {_f(a['wall_s'], '.0f')} ({_f(a['sim_wall_s'], '.0f')}) "
-            f"| {_f(a['speedup_achieved'])}x |")
+            f"| {_f(a['speedup_achieved'])}x | {_f(a['load_1min_max'])} |")
     return "\n".join(lines)
 
 
