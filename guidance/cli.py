@@ -25,7 +25,14 @@ import yaml
 
 from guidance import argtypes, autopilot_table, sitl
 from guidance.argtypes import OneLineParser, UsageError, json_safe
-from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+from guidance.config import (
+    Config,
+    ConfigError,
+    config_from_dict,
+    config_key,
+    load_config,
+    with_overrides,
+)
 
 EXIT_BAD_INPUT = 2
 
@@ -45,8 +52,9 @@ def _parse_value(text: str) -> Any:
     return value
 
 
-def parse_overrides(items: list[str], cfg: Config) -> dict[str, Any]:
-    """``["scenario.altitude_m=200", ...]`` -> ``{"scenario.altitude_m": 200}``, keys checked."""
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["scenario.altitude_m=200", ...]`` -> ``{"scenario.altitude_m": 200}``, keys checked
+    (``guidance.config.config_key``)."""
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -54,29 +62,18 @@ def parse_overrides(items: list[str], cfg: Config) -> dict[str, Any]:
         if not sep or not key:
             raise ConfigError(f"--set: expected KEY=VALUE (e.g. scenario.altitude_m=200), "
                               f"got {item!r}")
-        node: Any = cfg.to_dict()
-        parts = key.split(".")
-        for depth, part in enumerate(parts):
-            where = ".".join(parts[: depth + 1])
-            if not isinstance(node, dict) or part not in node:
-                allowed = ", ".join(node) if isinstance(node, dict) else "none (not a section)"
-                raise ConfigError(f"--set {where}: unknown key (allowed: {allowed})")
-            node = node[part]
-        if isinstance(node, dict):
-            raise ConfigError(f"--set {key}: is a section, set one of its keys "
-                              f"(allowed: {', '.join(node)})")
+        try:
+            config_key(key)
+        except ConfigError as exc:
+            raise ConfigError(f"--set {exc}") from None
         out[key] = _parse_value(text)
     return out
 
 
 def resolve_config(path: str | None, sets: list[str]) -> Config:
     """The configuration of a run: defaults, then ``--config FILE``, then ``--set`` items."""
-    try:
-        cfg = load_config(path) if path else config_from_dict({})
-    except ConfigError as exc:
-        msg = str(exc)
-        raise ConfigError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from None
-    overrides = parse_overrides(sets or [], cfg)
+    cfg = load_config(path) if path else config_from_dict({})
+    overrides = parse_overrides(sets or [])
     return with_overrides(cfg, overrides) if overrides else cfg
 
 

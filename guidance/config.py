@@ -1,20 +1,27 @@
-"""Configuration: frozen dataclasses per part, built by one strict loader.
+"""Configuration: frozen dataclasses per part that check themselves, and one strict loader.
 
-``load_config(path)`` reads YAML with ``yaml.safe_load``; unknown keys, wrong types and
-out-of-range values fail at load with the key's path and what is allowed, for example
-``planner.horizon_steps: must be >= 1, got 0``. Units are in the keys and converted once,
-in the properties below. Every default is the SPEC's pinned value; see ``configs/default.yaml``
-for the same values with the reasons next to them.
+Every section checks its own values in ``__post_init__`` (type, range, and the rules that tie
+keys together), so a configuration built in code is refused like one read from YAML, with the
+key's dotted path and what is allowed: ``Config(uav=UavConfig(min_speed_m_s=-5))`` raises
+``uav.min_speed_m_s: must be >= 1.0, got -5``. ``load_config(path)`` reads YAML with
+``yaml.safe_load``, refuses unknown keys and puts the file's path in front of every error it
+raises. ``config_key`` is the one reader of dotted keys (``scenario.altitude_m``): ``--set``,
+sweep files and ``with_overrides`` all go through it.
+
+Units are in the keys and converted once, in the properties below. Every default is the
+SPEC's pinned value or today's behaviour; ``configs/default.yaml`` has the same values with the
+reasons next to them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import yaml
 
@@ -23,29 +30,62 @@ class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
-def _rng(lo=None, hi=None, lo_open=False, choices=None):
-    return {"lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
+def _f(default, *, lo=None, hi=None, lo_open: bool = False, choices=None):
+    """A checked field: its limits, which ``_Section.__post_init__`` enforces."""
+    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
+                                            "choices": choices})
 
 
-def _f(default, **limits):
-    return field(default=default, metadata=_rng(**limits))
+class _Section:
+    """Base of the sections: ``__post_init__`` checks each field, then ``_check_rules``."""
+
+    SECTION: ClassVar[str] = ""                  # the dotted path of the section's keys
+
+    def __post_init__(self):
+        for name, tp, meta in _schema(type(self)):
+            path = _path(self.SECTION, name)
+            value = getattr(self, name)
+            if dataclasses.is_dataclass(tp):
+                if not isinstance(value, tp):
+                    raise ConfigError(f"{path}: must be a {tp.__name__}, got {value!r}")
+                continue
+            checked = _check_value(path, value, tp, meta)
+            if checked is not value:
+                object.__setattr__(self, name, checked)     # an int given for a float key
+        self._check_rules()
+
+    def _check_rules(self) -> None:
+        """Rules that tie several keys together (none by default)."""
 
 
 @dataclass(frozen=True)
-class UavConfig:
-    min_speed_m_s: float = _f(16.0, lo=1.0, lo_open=False)
+class UavConfig(_Section):
+    SECTION: ClassVar[str] = "uav"
+    min_speed_m_s: float = _f(16.0, lo=1.0)
     max_speed_m_s: float = _f(25.0, lo=1.0)
     max_bank_deg: float = _f(30.0, lo=0.0, hi=60.0)
-    max_accel_m_s2: float = _f(2.0, lo=0.0, hi=20.0)
+    max_accel_m_s2: float = _f(2.0, lo=0.0, lo_open=True, hi=20.0)
     initial_speed_m_s: float = _f(20.0, lo=1.0)
 
     @property
     def max_bank_rad(self) -> float:
         return math.radians(self.max_bank_deg)
 
+    def _check_rules(self) -> None:
+        if self.max_speed_m_s < self.min_speed_m_s:
+            raise ConfigError(
+                f"uav.max_speed_m_s: must be >= uav.min_speed_m_s ({self.min_speed_m_s}), "
+                f"got {self.max_speed_m_s}")
+        if not self.min_speed_m_s <= self.initial_speed_m_s <= self.max_speed_m_s:
+            raise ConfigError(
+                f"uav.initial_speed_m_s: must be within uav.min_speed_m_s to "
+                f"uav.max_speed_m_s ({self.min_speed_m_s} to {self.max_speed_m_s}), "
+                f"got {self.initial_speed_m_s}")
+
 
 @dataclass(frozen=True)
-class CameraConfig:
+class CameraConfig(_Section):
+    SECTION: ClassVar[str] = "camera"
     sensor_width_mm: float = _f(5.0, lo=0.0, lo_open=True)
     sensor_height_mm: float = _f(3.0, lo=0.0, lo_open=True)
     focal_length_mm: float = _f(5.3, lo=0.0, lo_open=True)
@@ -58,7 +98,8 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
-class ScenarioConfig:
+class ScenarioConfig(_Section):
+    SECTION: ClassVar[str] = "scenario"
     n_targets: int = _f(1, lo=1, hi=8)
     altitude_m: float = _f(500.0, lo=0.0, lo_open=True, hi=10000.0)
     duration_s: float = _f(400.0, lo=0.0, lo_open=True)
@@ -71,14 +112,16 @@ class ScenarioConfig:
 
 
 @dataclass(frozen=True)
-class TrackerConfig:
+class TrackerConfig(_Section):
+    SECTION: ClassVar[str] = "tracker"
     accel_noise_var_m2_s4: float = _f(0.1, lo=0.0, lo_open=True)
     gate_prob: float = _f(0.999, lo=0.5, hi=0.999999)
     neg_info_points: int = _f(256, lo=16, hi=4096)
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
+class PlannerConfig(_Section):
+    SECTION: ClassVar[str] = "planner"
     kind: str = _f("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
                                     "greedy_worst", "straight_level"))
     step_s: float = _f(2.0, lo=0.0, lo_open=True)
@@ -91,21 +134,30 @@ class PlannerConfig:
     pvis_per_ring: int = _f(8, lo=3, hi=64)
     seed: int = _f(0, lo=0)
 
+    def _check_rules(self) -> None:
+        ratio = self.replan_period_s / self.step_s
+        if not _whole(ratio) or not 1 <= round(ratio) <= self.horizon_steps:
+            raise ConfigError(
+                "planner.replan_period_s: must be a whole number of planner.step_s "
+                f"(1 to horizon_steps steps), got {self.replan_period_s}")
+
 
 @dataclass(frozen=True)
-class SimConfig:
+class SimConfig(_Section):
+    SECTION: ClassVar[str] = "sim"
     physics_dt_s: float = _f(2.0, lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
-class OriginConfig:
+class OriginConfig(_Section):
+    SECTION: ClassVar[str] = "origin"
     lat_deg: float = _f(39.0, lo=-90.0, hi=90.0)
     lon_deg: float = _f(-84.0, lo=-180.0, hi=180.0)
     alt_amsl_m: float = _f(300.0, lo=-500.0, hi=9000.0)
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(_Section):
     mode: str = _f("robust", choices=("paper", "robust"))
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     uav: UavConfig = field(default_factory=UavConfig)
@@ -115,34 +167,50 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     origin: OriginConfig = field(default_factory=OriginConfig)
 
-    def __post_init__(self):
-        _check_cross(self)
+    def _check_rules(self) -> None:
+        """The rules between sections (each section has checked its own keys already)."""
+        tan_w = self.camera.sensor_width_mm / (2 * self.camera.focal_length_mm)
+        if math.radians(self.uav.max_bank_deg) + math.atan(tan_w) >= math.pi / 2:
+            raise ConfigError(
+                f"uav.max_bank_deg: must leave the camera's edge below the horizon (bank + "
+                f"half FOV < 90 deg, so < {90 - math.degrees(math.atan(tan_w)):.1f}), "
+                f"got {self.uav.max_bank_deg}")
+        for key in ("physics_dt_s",):
+            dt = getattr(self.sim, key)
+            if not _divides(dt, self.planner.step_s):
+                raise ConfigError(
+                    f"sim.{key}: must divide planner.step_s ({self.planner.step_s} s) into "
+                    f"whole steps, got {dt}")
+            if not _divides(dt, self.camera.frame_period_s):
+                raise ConfigError(
+                    f"camera.frame_period_s: must be a whole multiple of sim.{key} ({dt} s), "
+                    f"got {self.camera.frame_period_s}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-def _check_cross(cfg: Config) -> None:
-    """Checks that tie several keys together."""
-    if cfg.uav.max_speed_m_s < cfg.uav.min_speed_m_s:
-        raise ConfigError(
-            f"uav.max_speed_m_s: must be >= uav.min_speed_m_s ({cfg.uav.min_speed_m_s}), "
-            f"got {cfg.uav.max_speed_m_s}")
-    tan_w = cfg.camera.sensor_width_mm / (2 * cfg.camera.focal_length_mm)
-    if math.radians(cfg.uav.max_bank_deg) + math.atan(tan_w) >= math.pi / 2:
-        raise ConfigError(
-            f"uav.max_bank_deg: must leave the camera's edge below the horizon (bank + half "
-            f"FOV < 90 deg, so < {90 - math.degrees(math.atan(tan_w)):.1f}), "
-            f"got {cfg.uav.max_bank_deg}")
-    ratio = cfg.planner.replan_period_s / cfg.planner.step_s
-    if abs(ratio - round(ratio)) > 1e-9 or not 1 <= round(ratio) <= cfg.planner.horizon_steps:
-        raise ConfigError(
-            "planner.replan_period_s: must be a whole number of planner.step_s "
-            f"(1 to horizon_steps steps), got {cfg.planner.replan_period_s}")
+# --------------------------------------------------------------------------- checks
+
+def _path(section: str, name: str) -> str:
+    return f"{section}.{name}" if section else str(name)
 
 
-def _type_name(tp) -> str:
-    return getattr(tp, "__name__", str(tp))
+def _whole(ratio: float) -> bool:
+    return abs(ratio - round(ratio)) <= 1e-9
+
+
+def _divides(dt_s: float, period_s: float) -> bool:
+    """``period_s`` is a whole number (>= 1) of ``dt_s`` steps."""
+    n = period_s / dt_s
+    return _whole(n) and round(n) >= 1
+
+
+@functools.cache
+def _schema(cls) -> tuple[tuple[str, Any, dict], ...]:
+    """(name, type, limits) of each field of a section class."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name], dict(f.metadata)) for f in dataclasses.fields(cls))
 
 
 def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
@@ -172,26 +240,22 @@ def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
     return value
 
 
+# --------------------------------------------------------------------------- the loader
+
 def _build(cls, data: Any, path: str):
+    """A section from a mapping: unknown keys refused here, values checked by the section."""
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: must be a mapping, got {data!r}")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
+    types = {name: tp for name, tp, _ in _schema(cls)}
+    unknown = sorted(set(data) - set(types), key=str)
     if unknown:
-        where = f"{path}.{unknown[0]}" if path else str(unknown[0])
-        raise ConfigError(f"{where}: unknown key (allowed: {', '.join(fields)})")
-    kwargs = {}
-    for name, value in data.items():
-        sub = f"{path}.{name}" if path else name
-        tp = hints[name]
-        if dataclasses.is_dataclass(tp):
-            kwargs[name] = _build(tp, value, sub)
-        else:
-            kwargs[name] = _check_value(sub, value, tp, dict(fields[name].metadata))
-    return cls(**kwargs)
+        raise ConfigError(f"{_path(path, unknown[0])}: unknown key "
+                          f"(allowed: {', '.join(types)})")
+    return cls(**{name: _build(types[name], value, _path(path, name))
+                  if dataclasses.is_dataclass(types[name]) else value
+                  for name, value in data.items()})
 
 
 def config_from_dict(data: dict | None) -> Config:
@@ -213,33 +277,60 @@ def read_yaml(path: str | Path) -> Any:
 
 
 def load_config(path: str | Path) -> Config:
-    """Read and check a YAML configuration file."""
-    return config_from_dict(read_yaml(path))
+    """Read and check a YAML configuration file; every error starts with the file's path
+    (``bad.yaml: scenario.altitude_m: must be > 0.0, got -5.0``)."""
+    doc = read_yaml(path)                                # its errors name the file already
+    try:
+        return config_from_dict(doc)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+# --------------------------------------------------------------------------- dotted keys
+
+def config_key(dotted: Any) -> tuple[str, ...]:
+    """The path of one value of ``Config`` named by a dotted key, ``"scenario.altitude_m"`` ->
+    ``("scenario", "altitude_m")``. Not a string, an unknown key or a section is a one-line
+    ``ConfigError`` that starts with the key and says what is allowed."""
+    if not isinstance(dotted, str) or not dotted:
+        raise ConfigError(f"{dotted!r}: must be a dotted configuration key like "
+                          f"scenario.altitude_m")
+    parts = tuple(dotted.split("."))
+    cls = Config
+    for depth, part in enumerate(parts):
+        types = {} if cls is None else {name: tp for name, tp, _ in _schema(cls)}
+        if part not in types:
+            section = ".".join(parts[:depth]) or "the top level"
+            allowed = ", ".join(types) or "none (not a section)"
+            raise ConfigError(f"{dotted}: unknown configuration key (allowed in {section}: "
+                              f"{allowed})")
+        cls = types[part] if dataclasses.is_dataclass(types[part]) else None
+    if cls is not None:
+        raise ConfigError(f"{dotted}: is a section; give one of its keys "
+                          f"({', '.join(name for name, _, _ in _schema(cls))})")
+    return parts
 
 
 def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     """A copy of ``cfg`` with dotted keys replaced (``{"scenario.altitude_m": 200}``), checked."""
     data = cfg.to_dict()
     for dotted, value in overrides.items():
+        *sections, leaf = config_key(dotted)
         node = data
-        parts = dotted.split(".")
-        for part in parts[:-1]:
-            if not isinstance(node.get(part), dict):
-                raise ConfigError(f"{dotted}: unknown key")
-            node = node[part]
-        if parts[-1] not in node:
-            raise ConfigError(f"{dotted}: unknown key (allowed: {', '.join(node)})")
-        node[parts[-1]] = value
+        for section in sections:
+            node = node[section]
+        node[leaf] = value
     return config_from_dict(data)
 
 
+# --------------------------------------------------------------------------- ticks
+
 def whole_ticks(period_s: float, dt_s: float, key: str) -> int:
     """``period_s`` in ticks of ``dt_s``; a period that is not a whole multiple is refused."""
-    n = period_s / dt_s
-    if abs(n - round(n)) > 1e-9 or round(n) < 1:
+    if not _divides(dt_s, period_s):
         raise ConfigError(f"{key}: must be a whole multiple of the {dt_s} s physics step, "
                           f"got {period_s}")
-    return int(round(n))
+    return int(round(period_s / dt_s))
 
 
 def frames_per_step(cfg: Config) -> int:

@@ -121,9 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             signing=Signing.from_file(args.signing_key) if args.signing_key else None)
         daemon.camera_link = camera
     except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
-        where = f"{args.config}: " if isinstance(e, ConfigError) and args.config \
-            and not str(e).startswith(str(args.config)) else ""
-        print(f"guidance: {where}{e}", file=sys.stderr)
+        print(f"guidance: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     if not args.cue:
         log.info("no --cue: starting from a diffuse prior around the local origin")

@@ -272,10 +272,7 @@ def run(scenario: str | None, seed: int, speedup: float | None, duration_s: floa
     try:
         cfg = resolve(scenario, duration_s)
     except ConfigError as e:
-        msg = str(e)
-        if scenario and not msg.startswith(scenario):
-            msg = f"{scenario}: {msg}"
-        print(f"guidance sitl: {msg}", file=sys.stderr)
+        print(f"guidance sitl: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     out = Path(report)
     sc = cfg.scenario

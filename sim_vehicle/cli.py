@@ -90,9 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         server = SimServer(cfg, args.seed, args.mavlink, outs=tuple(args.out),
                            settings=settings, signing_key=key)
     except (ConfigError, SigningKeyError, LinkError, ValueError) as e:
-        where = f"{args.scenario}: " if args.scenario and isinstance(e, ConfigError) \
-            and not str(e).startswith(str(args.scenario)) else ""
-        return _fail(f"sim-vehicle: {where}{e}")
+        return _fail(f"sim-vehicle: {e}")
     if args.cue_out:
         server.world.prior().save(args.cue_out)
 

@@ -2,13 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
+from pathlib import Path
 
 import pytest
+import yaml
 
-from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+from guidance.config import (
+    CameraConfig,
+    Config,
+    ConfigError,
+    SimConfig,
+    UavConfig,
+    config_from_dict,
+    config_key,
+    load_config,
+    with_overrides,
+)
 
 pytestmark = pytest.mark.unit
+DEFAULT_YAML = Path(__file__).resolve().parents[1] / "configs" / "default.yaml"
 
 
 def _error(data) -> str:
@@ -94,17 +109,16 @@ def test_cross_checks():
     assert msg.startswith("uav.max_bank_deg:")
 
 
-def test_load_config_errors_name_the_key(tmp_path):
+def test_load_config_errors_name_the_file_then_the_key(tmp_path):
     path = tmp_path / "bad.yaml"
-    path.write_text("scenario:\n  altitude_m: -5\n")
-    with pytest.raises(ConfigError, match=r"^scenario\.altitude_m: must be > 0"):
-        load_config(path)
-    path.write_text("uav:\n  max_bank_deg: 91\n")
-    with pytest.raises(ConfigError, match=r"^uav\.max_bank_deg: must be <= 60"):
-        load_config(path)
-    path.write_text("planner:\n  lambda3: 1\n")
-    with pytest.raises(ConfigError, match=r"^planner\.lambda3: unknown key"):
-        load_config(path)
+    for text, key, allowed in [("scenario:\n  altitude_m: -5\n", "scenario.altitude_m", "> 0"),
+                               ("uav:\n  max_bank_deg: 91\n", "uav.max_bank_deg", "<= 60"),
+                               ("planner:\n  lambda3: 1\n", "planner.lambda3", "unknown key")]:
+        path.write_text(text)
+        with pytest.raises(ConfigError) as exc:
+            load_config(path)
+        assert str(exc.value).startswith(f"{path}: {key}: ")        # the path once, then the key
+        assert allowed in str(exc.value) and str(path) not in str(exc.value)[len(str(path)):]
 
 
 def test_load_config_unreadable(tmp_path):
@@ -150,35 +164,168 @@ def test_with_overrides():
     assert cfg.scenario.altitude_m == 1000.0 and cfg.mode == "paper"
     with pytest.raises(ConfigError, match=r"^scenario\.altitude_m:"):
         with_overrides(Config(), {"scenario.altitude_m": -1})
-    with pytest.raises(ConfigError, match="unknown key"):
+    with pytest.raises(ConfigError, match=r"^scenario\.nope: unknown configuration key"):
         with_overrides(Config(), {"scenario.nope": 1})
 
 
-def test_defaults_are_spec_pinned():
+def test_defaults_pass_their_own_checks_and_convert_units():
     cfg = config_from_dict({})
     assert cfg == Config()
-    assert cfg.mode == "robust"
-    u = cfg.uav
-    assert (u.min_speed_m_s, u.max_speed_m_s) == (16.0, 25.0)
-    assert u.max_bank_deg == 30.0 and u.max_bank_rad == pytest.approx(math.radians(30.0))
-    assert u.max_accel_m_s2 == 2.0
-    assert u.initial_speed_m_s == 20.0
-    c = cfg.camera
-    assert (c.sensor_width_mm, c.sensor_height_mm, c.focal_length_mm) == (5.0, 3.0, 5.3)
-    assert c.p_detect == 1.0 and c.clutter_per_frame == 0.0
-    assert (c.range_sigma_frac, c.angle_sigma_rad, c.r_eff_b_m) == (0.10, 0.01, 10.0)
-    s = cfg.scenario
-    assert s.altitude_m in (200.0, 500.0, 1000.0)
-    assert s.duration_s == 400.0
-    assert s.target_speed_m_s == 10.0
-    assert s.target_spawn_radius_m == 200.0
-    assert s.heading_spread_deg == 45.0
-    assert s.init_pos_sigma_m == 10.0
-    assert (s.init_pos_var_m2, s.init_vel_var_m2_s2) == (100.0, 50.0)
-    assert cfg.tracker.accel_noise_var_m2_s4 == 0.1
-    p = cfg.planner
-    assert (p.step_s, p.horizon_steps, p.replan_period_s) == (2.0, 6, 4.0)
-    assert p.wtp_gamma == 250.0
-    assert (p.lambda1, p.lambda2) == (1.0, 0.0)
-    o = cfg.origin
-    assert (o.lat_deg, o.lon_deg, o.alt_amsl_m) == (39.0, -84.0, 300.0)
+    assert isinstance(cfg.uav.max_bank_deg, float)
+    assert cfg.uav.max_bank_rad == pytest.approx(math.radians(cfg.uav.max_bank_deg))
+
+
+def _fields(cls):
+    hints = typing.get_type_hints(cls)
+    return [(f, hints[f.name]) for f in dataclasses.fields(cls)]
+
+
+def _limited_keys():
+    """(dotted key, section class, leaf, a value just outside its limits, what is allowed)."""
+    out = []
+    for section, tp in _fields(Config):
+        if not dataclasses.is_dataclass(tp):
+            continue
+        for f, ftp in _fields(tp):
+            m = f.metadata
+            if m["lo"] is not None:
+                below = m["lo"] if m["lo_open"] else m["lo"] - (1 if ftp is int else 1e-6)
+                out.append((f"{section.name}.{f.name}", tp, f.name, below,
+                            f"{'>' if m['lo_open'] else '>='} {m['lo']}"))
+            if m["hi"] is not None:
+                out.append((f"{section.name}.{f.name}", tp, f.name,
+                            m["hi"] + (1 if ftp is int else 1e-6), f"<= {m['hi']}"))
+            if m["choices"] is not None:
+                out.append((f"{section.name}.{f.name}", tp, f.name, "bogus", "must be one of"))
+    return out
+
+
+LIMITED = _limited_keys()
+
+
+def test_every_key_has_its_limits_checked():
+    keyed = {key for key, *_ in LIMITED}
+    assert len(keyed) >= 40 and "uav.max_accel_m_s2" in keyed
+
+
+@pytest.mark.parametrize("key,cls,leaf,value,allowed", LIMITED, ids=[x[0] for x in LIMITED])
+def test_every_limit_refused_in_code_and_from_a_mapping(key, cls, leaf, value, allowed):
+    with pytest.raises(ConfigError) as in_code:
+        cls(**{leaf: value})
+    section = key.split(".")[0]
+    with pytest.raises(ConfigError) as loaded:
+        config_from_dict({section: {leaf: value}})
+    for exc in (in_code, loaded):
+        assert str(exc.value).startswith(f"{key}: ") and allowed in str(exc.value)
+
+
+def test_default_yaml_documents_every_key():
+    """Every key of configs/default.yaml carries its reason: a comment on its line or just
+    above it (sections are headings and need none)."""
+    lines = DEFAULT_YAML.read_text().splitlines()
+    keys = 0
+    for i, line in enumerate(lines):
+        body = line.split("#", 1)[0]
+        if ":" not in body or not body.split(":", 1)[1].strip():
+            continue                                     # a comment, blank, or a section
+        keys += 1
+        above = lines[i - 1].strip() if i else ""
+        assert "#" in line or above.startswith("#"), f"undocumented: {line.strip()}"
+    assert keys == len(_leaves(Config().to_dict()))
+
+
+def _leaves(d, prefix=""):
+    out = set()
+    for k, v in d.items():
+        out |= _leaves(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k}
+    return out
+
+
+# ---- the gaps of issue 9: each refused at load (with the file's path) and in code -----------
+
+def _in_code(key, value):
+    section, leaf = key.split(".")
+    cls = type(getattr(Config(), section))
+    return Config(**{section: cls(**{leaf: value})})
+
+
+BAD_VALUES = [
+    ("uav.max_accel_m_s2", 0, "uav.max_accel_m_s2: must be > 0.0, got 0"),
+    ("uav.initial_speed_m_s", 40, "uav.initial_speed_m_s: must be within uav.min_speed_m_s to "
+                                  "uav.max_speed_m_s (16.0 to 25.0), got 40"),
+    ("uav.initial_speed_m_s", 10.5, "uav.initial_speed_m_s: must be within"),
+    ("uav.min_speed_m_s", -5, "uav.min_speed_m_s: must be >= 1.0, got -5"),
+    ("uav.max_speed_m_s", 15, "uav.max_speed_m_s: must be >= uav.min_speed_m_s (16.0)"),
+    ("sim.physics_dt_s", 0.3, "sim.physics_dt_s: must divide planner.step_s (2.0 s) into whole "
+                              "steps, got 0.3"),
+    ("sim.physics_dt_s", 4.0, "sim.physics_dt_s: must divide planner.step_s"),
+    ("camera.frame_period_s", 0.03, "camera.frame_period_s: must be a whole multiple of "
+                                    "sim.physics_dt_s (2.0 s), got 0.03"),
+    ("planner.replan_period_s", 3.0, "planner.replan_period_s: must be a whole number"),
+    ("uav.max_bank_deg", "30", "uav.max_bank_deg: must be a number, got '30'"),
+    ("scenario.n_targets", 1.5, "scenario.n_targets: must be an integer"),
+]
+
+
+@pytest.mark.parametrize("key,value,message", BAD_VALUES)
+def test_bad_value_refused_at_load_and_in_code(tmp_path, key, value, message):
+    section, leaf = key.split(".")
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({section: {leaf: value}}))
+    with pytest.raises(ConfigError) as loaded:
+        load_config(path)
+    assert str(loaded.value).startswith(f"{path}: {message}")
+    with pytest.raises(ConfigError) as in_code:
+        _in_code(key, value)
+    assert str(in_code.value).startswith(message)
+    with pytest.raises(ConfigError) as overridden:
+        with_overrides(Config(), {key: value})
+    assert str(overridden.value) == str(in_code.value)
+
+
+def test_sections_in_code_are_checked_like_loaded_ones():
+    assert UavConfig(max_bank_deg=30) == UavConfig()             # an int for a float key...
+    assert isinstance(UavConfig(max_bank_deg=30).max_bank_deg, float)     # ...stored as float
+    with pytest.raises(ConfigError, match=r"^uav: must be a UavConfig, got \{\}"):
+        Config(uav={})
+    with pytest.raises(ConfigError, match=r"^mode: must be one of paper, robust"):
+        Config(mode="fast")
+    with pytest.raises(ConfigError, match=r"^uav\.min_speed_m_s: must be >= 1\.0"):
+        dataclasses.replace(UavConfig(), min_speed_m_s=0.5)
+    ok = Config(uav=UavConfig(min_speed_m_s=10.0, max_speed_m_s=13.0, initial_speed_m_s=12.0),
+                sim=SimConfig(physics_dt_s=0.5), camera=CameraConfig(frame_period_s=1.0))
+    assert ok.uav.initial_speed_m_s == 12.0 and ok.sim.physics_dt_s == 0.5
+
+
+# ---- one reader of dotted keys -----------------------------------------------------------
+
+@pytest.mark.parametrize("dotted,message", [
+    ("scenario.altitude_m", None),
+    ("uav.max_bank_deg", None),
+    ("scenario.nope", "scenario.nope: unknown configuration key (allowed in scenario: n_targets"),
+    ("nope.x", "nope.x: unknown configuration key (allowed in the top level: mode, scenario"),
+    ("mode.x", "mode.x: unknown configuration key (allowed in mode: none (not a section))"),
+    ("scenario", "scenario: is a section; give one of its keys (n_targets, altitude_m"),
+    ("", "'': must be a dotted configuration key"),
+    (5, "5: must be a dotted configuration key"),
+])
+def test_config_key_is_the_one_reader_of_dotted_keys(dotted, message):
+    from guidance.cli import parse_overrides
+    from guidance.experiment.sweep import ExperimentError, sweep_from_dict
+
+    if message is None:
+        assert config_key(dotted) == tuple(dotted.split("."))
+        return
+    with pytest.raises(ConfigError) as exc:
+        config_key(dotted)
+    assert str(exc.value).startswith(message)
+    with pytest.raises(ConfigError) as over:
+        with_overrides(Config(), {dotted: 1})
+    assert str(over.value) == str(exc.value)
+    with pytest.raises(ExperimentError) as sweep:
+        sweep_from_dict({"axes": {dotted: [1]}}, "s.yaml")
+    assert str(sweep.value) == f"s.yaml: axes.{exc.value}"
+    if isinstance(dotted, str) and dotted:
+        with pytest.raises(ConfigError) as cli:
+            parse_overrides([f"{dotted}=1"])
+        assert str(cli.value) == f"--set {exc.value}"

@@ -49,9 +49,8 @@ def test_finer_physics_step_and_camera_rate():
 
 
 def test_physics_step_must_divide_the_periods():
-    cfg = _cfg(sim={"physics_dt_s": 0.3})
-    with pytest.raises(ConfigError, match="planner.step_s"):
-        run_mission(cfg, 0)
+    with pytest.raises(ConfigError, match="sim.physics_dt_s"):     # refused by the config
+        _cfg(sim={"physics_dt_s": 0.3})
 
 
 def test_history_records_the_run():

@@ -35,7 +35,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from guidance.config import Config, ConfigError, config_from_dict, read_yaml, with_overrides
+from guidance.config import (
+    Config,
+    ConfigError,
+    config_from_dict,
+    config_key,
+    read_yaml,
+    with_overrides,
+)
 
 DEFAULT_RUNS = 500                    # paper VII: 500 Monte Carlo runs per configuration
 MAX_CONFIGS = 100_000
@@ -86,27 +93,16 @@ def describe(cfg: Config) -> str:
             f"{pl.lambda1:g}:{pl.lambda2:g}")
 
 
-def _check_key(where: str, dotted: Any, tree: dict) -> str:
-    """``dotted`` names one leaf of the Config tree, or an error naming ``where.dotted``."""
-    if not isinstance(dotted, str) or not dotted:
-        raise ExperimentError(f"{where}: keys must be dotted Config keys like "
-                              f"scenario.altitude_m, got {dotted!r}")
-    node: Any = tree
-    parts = dotted.split(".")
-    for depth, part in enumerate(parts):
-        if not isinstance(node, dict) or part not in node:
-            section = ".".join(parts[:depth]) or "the top level"
-            allowed = ", ".join(node) if isinstance(node, dict) else "none (not a section)"
-            raise ExperimentError(f"{where}.{dotted}: unknown configuration key "
-                                  f"(allowed in {section}: {allowed})")
-        node = node[part]
-    if isinstance(node, dict):
-        raise ExperimentError(f"{where}.{dotted}: is a section; give one of its keys "
-                              f"({', '.join(node)})")
+def _check_key(where: str, dotted: Any) -> str:
+    """``dotted`` names one value of the Config, or an error naming ``where.dotted``."""
+    try:
+        config_key(dotted)
+    except ConfigError as exc:
+        raise ExperimentError(f"{where}.{exc}") from None
     return dotted
 
 
-def _check_axes(where: str, axes: Any, tree: dict) -> dict[str, list]:
+def _check_axes(where: str, axes: Any) -> dict[str, list]:
     if not isinstance(axes, dict):
         raise ExperimentError(f"{where}: must be a mapping of dotted keys to lists of values, "
                               f"got {axes!r}")
@@ -114,7 +110,7 @@ def _check_axes(where: str, axes: Any, tree: dict) -> dict[str, list]:
         raise ExperimentError(f"{where}: empty (no axes): the grid has no configurations")
     out = {}
     for key, values in axes.items():
-        _check_key(where, key, tree)
+        _check_key(where, key)
         if not isinstance(values, list):
             raise ExperimentError(f"{where}.{key}: must be a list of values, got {values!r}")
         if not values:
@@ -161,9 +157,8 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
         base = config_from_dict(doc.get("base") or {})
     except ConfigError as exc:
         raise ExperimentError(f"base.{exc}") from None
-    tree = base.to_dict()
 
-    axes = _check_axes("axes", doc["axes"], tree) if "axes" in doc else {}
+    axes = _check_axes("axes", doc["axes"]) if "axes" in doc else {}
     grids_doc = doc.get("grids")
     if grids_doc is not None and (not isinstance(grids_doc, list) or not grids_doc):
         raise ExperimentError(f"grids: must be a non-empty list of axis mappings, "
@@ -183,7 +178,7 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
             combos, where = _product(axes), "axes"
         else:
             where = f"grids[{gi}]"
-            g = _check_axes(where, grid, tree)
+            g = _check_axes(where, grid)
             both = sorted(set(g) & set(axes))
             if both:
                 raise ExperimentError(f"{where}.{both[0]}: also in axes; give it in "
@@ -198,7 +193,7 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
             raise ExperimentError(f"{where}: must be a mapping of dotted keys to "
                                   f"values, got {item!r}")
         for key, value in item.items():
-            _check_key(where, key, tree)
+            _check_key(where, key)
             if isinstance(value, (dict, list)):
                 raise ExperimentError(f"{where}.{key}: must be a scalar, got {value!r}")
         entries.append((where, dict(item)))
