@@ -60,10 +60,19 @@ planner:
                                 #   draws are made once per planner: same belief, same plan)
 
 sim:
-  physics_dt_s: 2.0             # ours: the planner's step T, so the sim integrates the same
+  physics_dt_s: 2.0             # ours: the in-process world's step (guidance mission,
+                                #   experiments), the planner's T, so it integrates the same
                                 #   explicit-Euler kinematics (SPEC) the planner predicts with
+  vehicle_dt_s: 0.02            # ours: sim-vehicle's tick, 50 Hz of vehicle time (its 20 Hz
+                                #   ATTITUDE needs <= 0.05); divides step_s and frame_period_s
+  loiter_bank_deg: 20.0         # ours: sim-vehicle's loiter after the 3 s attitude-target
+                                #   timeout; <= uav.max_bank_deg (sim-vehicle --loiter-bank-deg)
 
 origin:
   lat_deg: 39.0                 # SPEC: geodetic origin of the local NED frame
   lon_deg: -84.0                # SPEC
   alt_amsl_m: 300.0             # SPEC: 300 m above mean sea level
+
+daemon:
+  plan_deadline_s: 0.5          # ours: vehicle seconds a plan may take after the instant it
+                                #   answers before it counts as late (guidance --plan-deadline)

@@ -10,7 +10,10 @@ sweep files and ``with_overrides`` all go through it.
 
 Units are in the keys and converted once, in the properties below. Every default is the
 SPEC's pinned value or today's behaviour; ``configs/default.yaml`` has the same values with the
-reasons next to them.
+reasons next to them. The ``daemon`` section and the ``sim`` keys after ``physics_dt_s`` are
+read by the MAVLink programs only (``guidance --mavlink``, ``sim-vehicle``); in-process runs
+(``guidance mission``, experiments, the planner bench) step the world every
+``sim.physics_dt_s``.
 """
 
 from __future__ import annotations
@@ -30,10 +33,12 @@ class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
-def _f(default, *, lo=None, hi=None, lo_open: bool = False, choices=None):
-    """A checked field: its limits, which ``_Section.__post_init__`` enforces."""
+def _f(default, *, added: bool = False, lo=None, hi=None, lo_open: bool = False,
+       choices=None):
+    """A checked field. ``added``: the key came after configurations were first stored, so it
+    is left out of a configuration's identity while at its default (``identity_dict``)."""
     return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
-                                            "choices": choices})
+                                            "choices": choices, "added": added})
 
 
 class _Section:
@@ -146,6 +151,8 @@ class PlannerConfig(_Section):
 class SimConfig(_Section):
     SECTION: ClassVar[str] = "sim"
     physics_dt_s: float = _f(2.0, lo=0.0, lo_open=True)
+    vehicle_dt_s: float = _f(0.02, added=True, lo=0.0, lo_open=True, hi=0.05)
+    loiter_bank_deg: float = _f(20.0, added=True, lo=0.0, hi=60.0)
 
 
 @dataclass(frozen=True)
@@ -154,6 +161,12 @@ class OriginConfig(_Section):
     lat_deg: float = _f(39.0, lo=-90.0, hi=90.0)
     lon_deg: float = _f(-84.0, lo=-180.0, hi=180.0)
     alt_amsl_m: float = _f(300.0, lo=-500.0, hi=9000.0)
+
+
+@dataclass(frozen=True)
+class DaemonConfig(_Section):
+    SECTION: ClassVar[str] = "daemon"
+    plan_deadline_s: float = _f(0.5, added=True, lo=0.0, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -166,6 +179,7 @@ class Config(_Section):
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     sim: SimConfig = field(default_factory=SimConfig)
     origin: OriginConfig = field(default_factory=OriginConfig)
+    daemon: DaemonConfig = field(default_factory=DaemonConfig)
 
     def _check_rules(self) -> None:
         """The rules between sections (each section has checked its own keys already)."""
@@ -175,7 +189,7 @@ class Config(_Section):
                 f"uav.max_bank_deg: must leave the camera's edge below the horizon (bank + "
                 f"half FOV < 90 deg, so < {90 - math.degrees(math.atan(tan_w)):.1f}), "
                 f"got {self.uav.max_bank_deg}")
-        for key in ("physics_dt_s",):
+        for key in ("physics_dt_s", "vehicle_dt_s"):      # in-process runs, then sim-vehicle
             dt = getattr(self.sim, key)
             if not _divides(dt, self.planner.step_s):
                 raise ConfigError(
@@ -321,6 +335,28 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
             node = node[section]
         node[leaf] = value
     return config_from_dict(data)
+
+
+def identity_dict(cfg: Config) -> dict[str, Any]:
+    """``cfg.to_dict()`` without the keys added after configurations were first stored
+    (``_f(added=True)``) while they hold their defaults, and without sections left empty: what
+    a configuration's identity hashes, so stored experiments keep theirs when a key is added."""
+    def walk(obj) -> dict[str, Any]:
+        out = {}
+        for name, tp, meta in _schema(type(obj)):
+            value = getattr(obj, name)
+            if dataclasses.is_dataclass(tp):
+                sub = walk(value)
+                if sub:
+                    out[name] = sub
+            elif not (meta.get("added") and value == _default(type(obj), name)):
+                out[name] = value
+        return out
+    return walk(cfg)
+
+
+def _default(cls, name: str) -> Any:
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
 
 
 # --------------------------------------------------------------------------- ticks

@@ -26,8 +26,9 @@ clock; camera frames are placed on it and never move it. Two wall-clock rules: t
 than ``stale_after_s`` (1.5 s) of wall time stops the commands (logged) until it returns, and a
 plan's latency is measured as the vehicle time elapsed from the instant it answers to its end,
 estimated from the newest stamp and the vehicle-to-wall rate of the last seconds. A plan is
-late (a deadline miss) when that latency exceeds ``plan_deadline_s`` (0.5 s of vehicle time, a
-quarter of the planning step: the vehicle flew the previous plan's control that long). A stamp
+late (a deadline miss) when that latency exceeds the configuration's ``daemon.plan_deadline_s``
+(0.5 s of vehicle time, a quarter of the planning step: the vehicle flew the previous plan's
+control that long; ``--plan-deadline`` sets it). A stamp
 that goes back by more than a second means the vehicle rebooted: the tracker restarts from the
 cue and the schedule from that moment.
 
@@ -90,7 +91,6 @@ class DaemonSettings:
     command_rate_hz: float = 10.0
     heartbeat_period_s: float = 1.0
     stale_after_s: float = 1.5            # wall
-    plan_deadline_s: float = 0.5          # vehicle
     frame_wait_s: float = 0.2             # vehicle
     set_mode: bool = True
     request_rates: bool = True
@@ -439,10 +439,10 @@ class Daemon:
         for i, (w_anchor, v_anchor), w_end in self._unfinished:
             p = self.plans[i]
             p["latency_s"] = v_anchor + (w_end - w_anchor) * self._rate.rate - p["t_s"]
-            p["missed"] = p["latency_s"] > self.settings.plan_deadline_s
+            p["missed"] = p["latency_s"] > self.cfg.daemon.plan_deadline_s
             if p["missed"]:
                 log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
-                         p["t_s"], p["latency_s"] - self.settings.plan_deadline_s, p["ms"])
+                         p["t_s"], p["latency_s"] - self.cfg.daemon.plan_deadline_s, p["ms"])
         self._unfinished.clear()
 
     def _command(self, now: float) -> None:
@@ -566,7 +566,7 @@ class Daemon:
             "plan_latency_s_median": float(np.median(lat)) if lat else None,
             "plan_latency_s_max": float(np.max(lat)) if lat else None,
             "deadline_misses": int(sum(bool(p["missed"]) for p in self.plans)),
-            "plan_deadline_s": self.settings.plan_deadline_s,
+            "plan_deadline_s": self.cfg.daemon.plan_deadline_s,
             "energy_reported_wh": self.energy_reported_wh,
             "tracker_restarts": self.ctl.restarts,
             "tracker": asdict(self.ctl.tracker.stats) if self.ctl.tracker else None,

@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from guidance import argtypes
+from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
 
 log = logging.getLogger("guidance")
@@ -47,9 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "height (default ardupilot, which the bundled sim-vehicle is)")
     p.add_argument("--no-set-mode", action="store_true",
                    help="never ask the vehicle for its control mode (switch it by hand)")
-    p.add_argument("--plan-deadline", type=argtypes.positive_number, default=0.5,
-                   metavar="S", help="vehicle seconds a plan may take after the instant it "
-                                     "answers before it counts as late (default 0.5)")
+    p.add_argument("--plan-deadline", type=argtypes.positive_number, metavar="S",
+                   help="vehicle seconds a plan may take after the instant it answers before "
+                        "it counts as late (sets daemon.plan_deadline_s; default: the "
+                        "configuration's, 0.5)")
     p.add_argument("--bank-slew", type=argtypes.nonnegative_number, default=0.0,
                    metavar="DEG_S", help="ramp bank reversals at this many degrees per second "
                    "of vehicle time (an autopilot's roll loop overshoots a step; default 0: "
@@ -62,6 +64,15 @@ def build_parser() -> argparse.ArgumentParser:
                                                     "JSON at the end")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
+
+
+def configuration(args) -> Config:
+    """The daemon's configuration: ``--config FILE`` (or the defaults), then the flags that set
+    one of its keys (``--plan-deadline``: ``daemon.plan_deadline_s``)."""
+    cfg = load_config(args.config) if args.config else config_from_dict({})
+    if args.plan_deadline is not None:
+        cfg = with_overrides(cfg, {"daemon.plan_deadline_s": args.plan_deadline})
+    return cfg
 
 
 def _wait_for_file(path: str, limit_s: float) -> bool:
@@ -83,7 +94,6 @@ def main(argv: list[str] | None = None) -> int:
     from bridge import codec
     from bridge.link import Link, LinkError
     from bridge.signing import Signing, SigningKeyError
-    from guidance.config import ConfigError, config_from_dict, load_config
     from guidance.controller import GuidanceController
     from guidance.cue import CueError, Prior
 
@@ -91,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         print("guidance: --wait-cue needs --cue FILE", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        cfg = load_config(args.config) if args.config else config_from_dict({})
+        cfg = configuration(args)
         signing = Signing.from_file(args.signing_key) if args.signing_key else None
         if args.wait_cue is not None:
             # warm the compiled kernels first, so the mission starts the moment the cue lands
@@ -103,7 +113,6 @@ def main(argv: list[str] | None = None) -> int:
                 return EXIT_BAD_INPUT
         prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
-                                  plan_deadline_s=args.plan_deadline,
                                   set_mode=not args.no_set_mode,
                                   bank_slew_deg_s=args.bank_slew)
         daemon = Daemon(None, cfg, prior, settings)

@@ -2,14 +2,16 @@
 
     sim-vehicle --mavlink URL [--scenario FILE] [--seed N] [--speedup X] [--out URL ...]
                 [--signing-key FILE] [--duration S] [--start any|controller|now]
-                [--cue-out FILE] [--record FILE]
+                [--loiter-bank-deg DEG] [--cue-out FILE] [--record FILE]
 
-``--scenario FILE`` is a configuration YAML (``configs/default.yaml`` shows every key; the
-sim uses the scenario, uav, camera and origin sections). ``--cue-out`` writes the scenario's
-initial tracks, the prior the daemon's tracker needs (``guidance --mavlink URL --cue FILE``);
-``--record`` writes the truth (UAV path, targets, frames, energy, counters) as JSON at the end.
-Bad input is one line on standard error and exit code 2; SIGINT/SIGTERM stop the vehicle
-cleanly (the record is still written).
+``--scenario FILE`` is a configuration YAML
+(``configs/default.yaml`` shows every key; the sim uses the scenario, uav, camera, sim and
+origin sections, ticking every ``sim.vehicle_dt_s``; ``sim.physics_dt_s`` is the in-process
+runs' step). ``--cue-out`` writes the scenario's initial tracks, the prior the daemon's
+tracker needs (``guidance --mavlink URL --cue FILE``); ``--record`` writes the truth (UAV
+path, targets, frames, energy, counters) as JSON at the end. Bad input is one line on
+standard error and exit code 2; SIGINT/SIGTERM stop the vehicle cleanly (the record is still
+written).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import signal
 import sys
 
 from guidance import argtypes
+from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2
 
@@ -57,14 +60,23 @@ def build_parser() -> argparse.ArgumentParser:
                         "onboard controller's, or now")
     p.add_argument("--start-timeout", type=argtypes.positive_number, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
-    p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, default=20.0,
-                   metavar="DEG",
-                   help="bank of the loiter after the 3 s attitude-target timeout (default 20)")
+    p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",
+                   help="bank of the loiter after the 3 s attitude-target timeout (sets "
+                        "sim.loiter_bank_deg; default: the configuration's, 20)")
     p.add_argument("--cue-out", metavar="FILE", help="write the scenario's initial tracks "
                                                      "(the daemon's --cue) and go on")
     p.add_argument("--record", metavar="FILE", help="write the run's truth as JSON at the end")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
+
+
+def configuration(args) -> Config:
+    """The vehicle's configuration: ``--scenario FILE`` (or the defaults), then the flags that set
+    one of its keys (``--loiter-bank-deg``: ``sim.loiter_bank_deg``)."""
+    cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
+    if args.loiter_bank_deg is not None:
+        cfg = with_overrides(cfg, {"sim.loiter_bank_deg": args.loiter_bank_deg})
+    return cfg
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,19 +86,14 @@ def main(argv: list[str] | None = None) -> int:
 
     from bridge.link import LinkError
     from bridge.signing import SigningKeyError, load_key
-    from guidance.config import ConfigError, config_from_dict, load_config
     from sim_vehicle.server import SimServer, SimSettings, StartTimeout
 
     try:
-        cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
+        cfg = configuration(args)
         key = load_key(args.signing_key) if args.signing_key else None
         duration = cfg.scenario.duration_s if args.duration is None else (args.duration or None)
-        if args.loiter_bank_deg > cfg.uav.max_bank_deg:
-            raise ConfigError(f"--loiter-bank-deg: must be <= uav.max_bank_deg "
-                              f"({cfg.uav.max_bank_deg:g}), got {args.loiter_bank_deg:g}")
         settings = SimSettings(speedup=args.speedup, duration_s=duration, start=args.start,
-                               start_timeout_s=args.start_timeout,
-                               loiter_bank_deg=args.loiter_bank_deg)
+                               start_timeout_s=args.start_timeout)
         server = SimServer(cfg, args.seed, args.mavlink, outs=tuple(args.out),
                            settings=settings, signing_key=key)
     except (ConfigError, SigningKeyError, LinkError, ValueError) as e:

@@ -1,7 +1,7 @@
 """The sim vehicle's MAVLink loop: the world at 50 Hz of vehicle time, paced at ``--speedup``.
 
 One loop, as the SPEC draws it: receive (with the next tick's wall deadline), decode, step the
-core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt``:
+core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt`` (``sim.vehicle_dt_s``):
 
 1. telemetry that is due at ``t`` (state at ``t``): HEARTBEAT 1 Hz, ATTITUDE 20 Hz,
    GLOBAL_POSITION_INT and LOCAL_POSITION_NED 10 Hz, VFR_HUD 4 Hz, SYS_STATUS 1 Hz,
@@ -51,7 +51,7 @@ log = logging.getLogger("sim-vehicle")
 SYSID = 1
 MAX_LAG_S = 0.05
 WAIT_HEARTBEAT_S = 0.5                 # heartbeat period (wall) while waiting to start
-RECORD_PATH_EVERY_TICKS = 25           # the UAV path in the record: every 0.5 s
+RECORD_PATH_EVERY_S = 0.5              # the UAV path in the record: every 0.5 s
 # common.xml numbers the codec does not name
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 MAV_CMD_COMPONENT_ARM_DISARM = 400
@@ -81,7 +81,6 @@ class SimSettings:
     start: str = "any"                       # any | controller | now
     start_timeout_s: float | None = None     # wall seconds to wait for a peer; None: forever
     attitude_timeout_s: float = 3.0
-    loiter_bank_deg: float = 20.0
     progress_every_s: float = 50.0           # vehicle seconds between progress lines
 
     def __post_init__(self):
@@ -119,8 +118,8 @@ class SimServer:
         self.settings = settings = settings or SimSettings()
         self.clock = clock
         self.world = SimWorld(cfg, seed)
-        self.autopilot = Autopilot(cfg, attitude_timeout_s=settings.attitude_timeout_s,
-                                   loiter_bank_rad=math.radians(settings.loiter_bank_deg))
+        self.autopilot = Autopilot(cfg, attitude_timeout_s=settings.attitude_timeout_s)
+        self._record_every_ticks = max(1, round(RECORD_PATH_EVERY_S / self.world.dt_s))
         self.origin = fields.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
                                       cfg.origin.alt_amsl_m)
         self.counters = SimCounters()
@@ -248,7 +247,7 @@ class SimServer:
         if w.tick % w.step_ticks == 0:
             self.record["steps"].append({"t_s": t, "uav": _uav_list(w.uav),
                                          "targets": w.targets.tolist()})
-        if w.tick % RECORD_PATH_EVERY_TICKS == 0:
+        if w.tick % self._record_every_ticks == 0:
             self.record["path"].append([t, w.uav.north_m, w.uav.east_m])
         accel, bank, changed = ap.control(t, w.uav.speed_m_s, w.dt_s)
         if changed:
@@ -444,7 +443,7 @@ class SimServer:
         return {"SYSID_THISMAV": float(SYSID), "GUIDED_TIMEOUT": self.settings.attitude_timeout_s,
                 "ROLL_LIMIT_DEG": u.max_bank_deg, "AIRSPEED_MIN": u.min_speed_m_s,
                 "AIRSPEED_MAX": u.max_speed_m_s, "SIM_SPEEDUP": self.settings.speedup,
-                "SIM_LOIT_BANK": self.settings.loiter_bank_deg}
+                "SIM_LOIT_BANK": self.cfg.sim.loiter_bank_deg}
 
     def _params(self, msg, mtype: str, link: Link) -> None:
         names = list(self.params)

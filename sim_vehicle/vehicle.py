@@ -1,5 +1,9 @@
 """The simulated vehicle's pure core: the world at 50 Hz, the battery, and the autopilot's rules.
 
+The tick is the configuration's ``sim.vehicle_dt_s`` (0.02 s, 50 Hz of vehicle time; in-process
+runs step every ``sim.physics_dt_s`` instead), the loiter's bank its ``sim.loiter_bank_deg``
+(at most ``uav.max_bank_deg``).
+
 No sockets and no clocks here (``sim_vehicle.server`` is the loop). ``SimWorld`` steps the same
 functions as ``guidance.mission.run_mission`` (``make_scenario``, ``Camera.observe``,
 ``step_uav``, ``step_targets``, the fuel table) and in the same order at every tick ``i``
@@ -31,15 +35,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance.config import Config, whole_ticks
+from guidance.config import Config, ConfigError, whole_ticks
 from guidance.cue import Prior
 from guidance.models.fuel import FuelTable
 from guidance.tracker import Frame
 from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
 
-PHYSICS_DT_S = 0.02                    # 50 Hz of vehicle time
 ATTITUDE_TIMEOUT_S = 3.0               # ArduPlane's guided attitude timeout
-LOITER_BANK_DEG = 20.0
 SPEED_TAU_S = 4.5                      # first-order airspeed response (ArduPlane SITL: 4.1-5.1 s)
 SPEED_DELAY_S = 0.6                    # ... after a dead time (ArduPlane SITL: 0.55-0.7 s)
 DEFAULT_SLEW_M_S2 = 10.0               # ArduPlane's slew when CHANGE_SPEED gives none
@@ -74,16 +76,17 @@ class Battery:
 
 @dataclass
 class SimWorld:
-    """Truth, camera and battery, stepped one 50 Hz tick at a time."""
+    """Truth, camera and battery, stepped one tick (``sim.vehicle_dt_s``) at a time."""
 
     cfg: Config
     seed: int
-    dt_s: float = PHYSICS_DT_S
+    dt_s: float = field(init=False)
     tick: int = 0
     frame_seq: int = 0
     battery: Battery = field(default_factory=Battery)
 
     def __post_init__(self):
+        self.dt_s = self.cfg.sim.vehicle_dt_s
         self.rng = np.random.default_rng(self.seed)
         self.scenario = make_scenario(self.cfg, self.rng)
         self.uav = self.scenario.uav
@@ -153,7 +156,7 @@ class Autopilot:
 
     cfg: Config
     attitude_timeout_s: float = ATTITUDE_TIMEOUT_S
-    loiter_bank_rad: float = math.radians(LOITER_BANK_DEG)
+    loiter_bank_rad: float = field(init=False)       # sim.loiter_bank_deg
     speed_tau_s: float = SPEED_TAU_S
     speed_delay_s: float = SPEED_DELAY_S
     mode: str = GUIDED
@@ -168,6 +171,14 @@ class Autopilot:
     targets_accepted: int = 0
     targets_ignored: int = 0           # while in LOITER mode
     throttle_offered: int = 0          # targets that asked for their thrust (never taken)
+
+    def __post_init__(self):
+        c = self.cfg
+        if c.sim.loiter_bank_deg > c.uav.max_bank_deg:
+            raise ConfigError(f"sim.loiter_bank_deg: must be <= uav.max_bank_deg "
+                              f"({c.uav.max_bank_deg}) for the sim vehicle to fly it, "
+                              f"got {c.sim.loiter_bank_deg}")
+        self.loiter_bank_rad = math.radians(c.sim.loiter_bank_deg)
 
     def on_target(self, t_s: float, roll_rad: float, takes_roll: bool,
                   takes_throttle: bool) -> bool:

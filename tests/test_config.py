@@ -206,6 +206,7 @@ LIMITED = _limited_keys()
 def test_every_key_has_its_limits_checked():
     keyed = {key for key, *_ in LIMITED}
     assert len(keyed) >= 40 and "uav.max_accel_m_s2" in keyed
+    assert {"sim.vehicle_dt_s", "sim.loiter_bank_deg", "daemon.plan_deadline_s"} <= keyed
 
 
 @pytest.mark.parametrize("key,cls,leaf,value,allowed", LIMITED, ids=[x[0] for x in LIMITED])
@@ -259,11 +260,14 @@ BAD_VALUES = [
     ("sim.physics_dt_s", 0.3, "sim.physics_dt_s: must divide planner.step_s (2.0 s) into whole "
                               "steps, got 0.3"),
     ("sim.physics_dt_s", 4.0, "sim.physics_dt_s: must divide planner.step_s"),
+    ("sim.vehicle_dt_s", 0.03, "sim.vehicle_dt_s: must divide planner.step_s"),
     ("camera.frame_period_s", 0.03, "camera.frame_period_s: must be a whole multiple of "
                                     "sim.physics_dt_s (2.0 s), got 0.03"),
     ("planner.replan_period_s", 3.0, "planner.replan_period_s: must be a whole number"),
     ("uav.max_bank_deg", "30", "uav.max_bank_deg: must be a number, got '30'"),
     ("scenario.n_targets", 1.5, "scenario.n_targets: must be an integer"),
+    ("daemon.plan_deadline_s", 0, "daemon.plan_deadline_s: must be > 0.0"),
+    ("sim.loiter_bank_deg", 61, "sim.loiter_bank_deg: must be <= 60.0"),
 ]
 
 
@@ -301,7 +305,7 @@ def test_sections_in_code_are_checked_like_loaded_ones():
 
 @pytest.mark.parametrize("dotted,message", [
     ("scenario.altitude_m", None),
-    ("uav.max_bank_deg", None),
+    ("daemon.plan_deadline_s", None),
     ("scenario.nope", "scenario.nope: unknown configuration key (allowed in scenario: n_targets"),
     ("nope.x", "nope.x: unknown configuration key (allowed in the top level: mode, scenario"),
     ("mode.x", "mode.x: unknown configuration key (allowed in mode: none (not a section))"),

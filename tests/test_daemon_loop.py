@@ -253,3 +253,39 @@ def test_bad_fields_are_counted_and_do_not_move_the_clock():
                                           "GLOBAL_POSITION_INT": 1}
     v.fly(1.0)
     assert np.isfinite(d.ctl.estimate(d.clock.now_s)[0]).all()
+
+
+class TickingClock(Clock):
+    """A wall clock that moves 0.1 ms at every reading: planning takes wall (so vehicle) time."""
+
+    def __call__(self):
+        self.t += 1e-4
+        return self.t
+
+
+@pytest.mark.parametrize("deadline_s,late", [(0.001, True), (0.5, False)])
+def test_a_plan_is_late_by_the_configured_deadline(deadline_s, late):
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0},
+                            "daemon": {"plan_deadline_s": deadline_s}})
+    link, wall = FakeLink(), TickingClock()
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(), wall_clock=wall)
+    ScriptedVehicle(cfg, d, link, wall).fly(10.0)
+    d._finish_latencies(final=True)
+    assert len(d.plans) == 3
+    assert all(0.005 < p["latency_s"] < 0.1 for p in d.plans)       # 10-20 ms of vehicle time
+    assert [p["missed"] for p in d.plans] == [late] * 3
+    s = d.summary()
+    assert s["plan_deadline_s"] == deadline_s and s["deadline_misses"] == 3 * late
+
+
+def test_plan_deadline_flag_sets_the_config_key(tmp_path):
+    from guidance.daemon_cli import build_parser, configuration
+
+    path = tmp_path / "c.yaml"
+    path.write_text("daemon:\n  plan_deadline_s: 0.8\n")
+    parse = build_parser().parse_args
+    assert configuration(parse(["--mavlink", "udp:x"])).daemon.plan_deadline_s == 0.5
+    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path)])) \
+        .daemon.plan_deadline_s == 0.8
+    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path),
+                                "--plan-deadline", "1.5"])).daemon.plan_deadline_s == 1.5

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -66,8 +67,22 @@ def test_identity_is_the_full_resolved_config():
     same = config_from_dict({"mode": "robust", "scenario": {"altitude_m": 500}})  # defaults
     assert config_hash(base) == config_hash(same)
     for key, value in [("scenario.duration_s", 399.0), ("tracker.gate_prob", 0.99),
-                       ("origin.lat_deg", 10.0), ("planner.seed", 1)]:
+                       ("origin.lat_deg", 10.0), ("planner.seed", 1),
+                       ("sim.loiter_bank_deg", 25.0), ("daemon.plan_deadline_s", 1.0),
+                       ("sim.vehicle_dt_s", 0.01)]:
         assert config_hash(with_overrides(base, {key: value})) != config_hash(base), key
+
+
+@pytest.mark.unit
+def test_added_keys_leave_stored_identities_alone():
+    """Keys added to the Config since docs/results was made hash as before while at their
+    defaults: every configuration of the stored results is still one of the sweep files'."""
+    assert config_hash(config_from_dict({})) == "9bc7e1f250cff6ce"
+    summary = (ROOT / "docs" / "results" / "summary.json").read_text()
+    stored = set(re.findall(r'"config_hash": "([0-9a-f]{16})"', summary))
+    ours = {c.hash for path in sorted(CONFIGS.glob("*.yaml")) if path.name != "default.yaml"
+            for c in load_sweep(path).configs}
+    assert len(stored) == 126 and stored <= ours
 
 
 @pytest.mark.unit

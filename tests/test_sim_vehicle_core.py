@@ -116,3 +116,32 @@ def test_periods_must_fit_the_tick(cfg):
 
     with pytest.raises(ConfigError, match="camera.frame_period_s"):
         SimWorld(with_overrides(cfg, {"camera.frame_period_s": 0.03}), 0)
+
+
+def test_tick_and_loiter_bank_come_from_the_config(cfg):
+    from guidance.config import ConfigError, with_overrides
+
+    assert SimWorld(cfg, 0).dt_s == 0.02 and Autopilot(cfg).loiter_bank_rad == math.radians(20)
+    fine = with_overrides(cfg, {"sim.vehicle_dt_s": 0.01, "sim.loiter_bank_deg": 12.5})
+    w = SimWorld(fine, 0)
+    assert w.dt_s == 0.01 and (w.frame_ticks, w.step_ticks) == (200, 200)
+    w.advance(0.0, 0.0)
+    assert w.t_s == 0.01
+    ap = Autopilot(fine)
+    assert ap.control(3.5, 20.0, 0.01)[1] == pytest.approx(math.radians(12.5))   # timed out
+    steep = with_overrides(cfg, {"sim.loiter_bank_deg": 35.0})         # a valid config...
+    with pytest.raises(ConfigError, match=r"^sim\.loiter_bank_deg: must be <= uav\.max_bank"):
+        Autopilot(steep)                                    # ...that this vehicle cannot fly
+
+
+def test_loiter_bank_flag_sets_the_config_key(tmp_path):
+    from sim_vehicle.cli import build_parser, configuration
+
+    path = tmp_path / "c.yaml"
+    path.write_text("sim:\n  loiter_bank_deg: 15\n")
+    parse = build_parser().parse_args
+    assert configuration(parse(["--mavlink", "udp:x"])).sim.loiter_bank_deg == 20.0
+    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path)])) \
+        .sim.loiter_bank_deg == 15.0
+    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path),
+                                "--loiter-bank-deg", "25"])).sim.loiter_bank_deg == 25.0

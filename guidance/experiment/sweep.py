@@ -22,8 +22,10 @@ The configurations are, in order: for each grid (or once, with no grids) the pro
 grid, a value the Config rejects, two entries resolving to the same configuration: one line
 naming it (``ExperimentError``).
 
-A configuration's identity is the hash of its full resolved ``Config.to_dict()``, so any
-change of any key (a default included) gives a new identity and never reuses another's rows.
+A configuration's identity is the hash of its full resolved configuration
+(``guidance.config.identity_dict``: ``Config.to_dict()`` less the keys added since, while they
+hold their defaults), so any change of any key (a default included) gives a new identity and
+never reuses another's rows, and adding a key leaves stored identities as they were.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ from guidance.config import (
     ConfigError,
     config_from_dict,
     config_key,
+    identity_dict,
     read_yaml,
     with_overrides,
 )
@@ -55,7 +58,7 @@ class ExperimentError(ValueError):
 
 def config_hash(cfg: Config) -> str:
     """Identity of a configuration: SHA-256 of its canonical JSON, first 16 hex digits."""
-    text = json.dumps(cfg.to_dict(), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(identity_dict(cfg), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
