@@ -1,7 +1,7 @@
 """``guidance sitl``: the sim vehicle and the daemon over loopback, one mission, one report.
 
-    guidance sitl [--scenario FILE] [--seed N] [--speedup X] [--duration S] [--report DIR]
-                  [--json]
+    guidance sitl [--config FILE] [--seed N] [--speedup X] [--duration S] [--report DIR]
+                  [--json]                        (--scenario FILE: the older name of --config)
     python -m guidance.sitl ... [--out URL ...]     (also: the sim's telemetry to a GCS)
 
 Defaults: one target at 500 m, burn ratio 1:5, 400 s, speedup 20 (``default_config``). Both
@@ -92,7 +92,7 @@ def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
         stderr=open(report / "daemon.log", "wb"), env=env)
     sim = subprocess.Popen(
-        python_cmd("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--scenario",
+        python_cmd("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--config",
                    cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
                    cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
                    STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
@@ -205,8 +205,9 @@ def plot(report: Path, truth: str = "sim.json") -> Path:
 # ---- the command ----------------------------------------------------------------------------
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """``guidance sitl``'s options, for its own parser and ``guidance``'s subcommand."""
-    p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: one target "
-                   "at 500 m, ratio 1:5, 400 s)")
+    p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
+                   help="configuration YAML (default: one target at 500 m, ratio 1:5, 400 s); "
+                        "--scenario is its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
     p.add_argument("--speedup", type=argtypes.positive_number, metavar="X",
@@ -242,14 +243,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "vehicle and the guidance daemon over loopback MAVLink, and write a report."))
 
 
-def resolve(scenario: str | None, duration_s: float | None) -> Config:
-    cfg = load_config(scenario) if scenario else default_config()
+def resolve(config: str | None, duration_s: float | None) -> Config:
+    cfg = load_config(config) if config else default_config()
     if duration_s is not None:
         cfg = with_overrides(cfg, {"scenario.duration_s": float(duration_s)})
     return cfg
 
 
-def run(scenario: str | None, seed: int, speedup: float | None, duration_s: float | None,
+def run(config: str | None, seed: int, speedup: float | None, duration_s: float | None,
         report: str, as_json: bool, outs: tuple = (), vehicle: str = "sim",
         autopilot_path: str | None = None, instance: int = 0) -> int:
     """``guidance sitl`` with parsed arguments (also called by ``guidance.cli``)."""
@@ -270,7 +271,7 @@ def run(scenario: str | None, seed: int, speedup: float | None, duration_s: floa
             print(f"guidance sitl: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
     try:
-        cfg = resolve(scenario, duration_s)
+        cfg = resolve(config, duration_s)
     except ConfigError as e:
         print(f"guidance sitl: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -327,7 +328,7 @@ def run(scenario: str | None, seed: int, speedup: float | None, duration_s: floa
 def run_args(args) -> int:
     """``guidance sitl`` from parsed options (``add_arguments``)."""
     path = args.ardupilot if args.vehicle == "arduplane" else args.px4
-    return run(args.scenario, args.seed, args.speedup, args.duration, args.report, args.json,
+    return run(args.config, args.seed, args.speedup, args.duration, args.report, args.json,
                tuple(args.out), args.vehicle, path, args.instance)
 
 

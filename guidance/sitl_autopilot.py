@@ -146,7 +146,7 @@ class AutopilotRun:
         r = self.report
         self.camera = subprocess.Popen(
             self._python("sim_vehicle.camera_node", "--pose", self.vehicle.pose_url, "--to",
-                         f"udpout:127.0.0.1:{self.camera_port}", "--scenario",
+                         f"udpout:127.0.0.1:{self.camera_port}", "--config",
                          r / "config.yaml", "--seed", self.seed, "--cue-out", r / "cue.yaml",
                          "--record", r / "camera.json", "--system",
                          self.vehicle.gcs.target_system),

@@ -1,6 +1,6 @@
 """``camera-node``: the simulated world and camera as a process of its own, on any vehicle.
 
-    python -m sim_vehicle.camera_node --pose URL --to URL [--scenario FILE] [--seed N]
+    python -m sim_vehicle.camera_node --pose URL --to URL [--config FILE] [--seed N]
         [--cue-out FILE] [--record FILE] [--duration S] [--signing-key FILE]
 
 It reads the vehicle's telemetry on ``--pose`` (ArduPlane SITL's SERIAL2 ``tcp:127.0.0.1:5763``,
@@ -284,8 +284,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", required=True, metavar="URL",
                    help="where the frames go, e.g. udpout:127.0.0.1:14600 (the daemon's "
                         "camera link)")
-    p.add_argument("--scenario", metavar="FILE", help="configuration YAML (scenario, camera, "
-                                                      "planner.step_s); default built-in")
+    p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
+                   help="configuration YAML (scenario, camera, planner.step_s; default "
+                        "built-in); --scenario is its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
     p.add_argument("--cue-out", metavar="FILE", help="write the initial tracks (the daemon's "
@@ -314,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     from guidance.config import ConfigError, config_from_dict, load_config
 
     try:
-        cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
+        cfg = load_config(args.config) if args.config else config_from_dict({})
         key = load_key(args.signing_key) if args.signing_key else None
         node = CameraNode(cfg, args.seed, args.pose, args.to, duration_s=args.duration,
                           system_id=args.system,

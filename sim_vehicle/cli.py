@@ -1,10 +1,10 @@
 """``sim-vehicle``: the bundled simulated fixed-wing vehicle, its targets and camera, over MAVLink.
 
-    sim-vehicle --mavlink URL [--scenario FILE] [--seed N] [--speedup X] [--out URL ...]
+    sim-vehicle --mavlink URL [--config FILE] [--seed N] [--speedup X] [--out URL ...]
                 [--signing-key FILE] [--duration S] [--start any|controller|now]
                 [--loiter-bank-deg DEG] [--cue-out FILE] [--record FILE]
 
-``--scenario FILE`` is a configuration YAML
+``--config FILE`` (or its older name ``--scenario FILE``) is a configuration YAML
 (``configs/default.yaml`` shows every key; the sim uses the scenario, uav, camera, sim and
 origin sections, ticking every ``sim.vehicle_dt_s``; ``sim.physics_dt_s`` is the in-process
 runs' step). ``--cue-out`` writes the scenario's initial tracks, the prior the daemon's
@@ -43,8 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", action="append", default=[], metavar="URL",
                    help="another output (a ground station), e.g. udpout:127.0.0.1:14551; "
                         "repeatable")
-    p.add_argument("--scenario", metavar="FILE", help="configuration YAML (default: the "
-                                                      "built-in defaults)")
+    p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
+                   help="configuration YAML (default: the built-in defaults); --scenario is "
+                        "its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
     p.add_argument("--speedup", type=argtypes.positive_number, default=1.0, metavar="X",
@@ -71,9 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def configuration(args) -> Config:
-    """The vehicle's configuration: ``--scenario FILE`` (or the defaults), then the flags that set
+    """The vehicle's configuration: ``--config FILE`` (or the defaults), then the flags that set
     one of its keys (``--loiter-bank-deg``: ``sim.loiter_bank_deg``)."""
-    cfg = load_config(args.scenario) if args.scenario else config_from_dict({})
+    cfg = load_config(args.config) if args.config else config_from_dict({})
     if args.loiter_bank_deg is not None:
         cfg = with_overrides(cfg, {"sim.loiter_bank_deg": args.loiter_bank_deg})
     return cfg

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from guidance import bench
-from guidance.cli import main
+from guidance.cli import build_parser, main
 from guidance.config import config_from_dict, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,6 +100,53 @@ def test_bad_config_file_names_the_key(tmp_path, capsys):
     assert main(["mission", "--config", str(path)]) == 2
     line = _one_line(capsys.readouterr().err)
     assert "scenario.bogus_key" in line and "allowed" in line and str(path) in line
+
+
+@pytest.mark.unit
+def test_every_command_takes_config_and_the_old_scenario_flag_still_works():
+    from guidance import daemon_cli, sitl
+    from sim_vehicle import camera_node
+    from sim_vehicle import cli as sim_cli
+
+    mission = build_parser().parse_args(["mission", "--config", "a.yaml"])
+    assert mission.config == "a.yaml"
+    assert daemon_cli.build_parser().parse_args(["--mavlink", "u", "--config", "a.yaml"]) \
+        .config == "a.yaml"
+    for parser, required in [(sitl.build_parser(), []),          # guidance sitl's own options
+                             (sim_cli.build_parser(), ["--mavlink", "u"]),
+                             (camera_node.build_parser(), ["--pose", "u", "--to", "v"])]:
+        for flag in ("--config", "--scenario"):
+            assert parser.parse_args([*required, flag, "a.yaml"]).config == "a.yaml", flag
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("command", ["mission", "sitl --config", "sitl --scenario", "daemon",
+                                     "sim-vehicle", "camera-node"])
+def test_a_bad_config_file_is_one_line_with_its_path_once(tmp_path, monkeypatch, capsys,
+                                                          command):
+    from guidance import daemon_cli
+    from sim_vehicle import camera_node
+    from sim_vehicle import cli as sim_cli
+
+    monkeypatch.setenv("MAVLINK20", "1")               # the MAVLink mains set it; keep it here
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("uav:\n  max_accel_m_s2: 0\n")
+    run = {"mission": lambda: main(["mission", "--config", str(bad)]),
+           "sitl --config": lambda: main(["sitl", "--config", str(bad), "--report",
+                                          str(tmp_path / "r")]),
+           "sitl --scenario": lambda: main(["sitl", "--scenario", str(bad), "--report",
+                                            str(tmp_path / "r")]),
+           "daemon": lambda: daemon_cli.main(["--mavlink", "udp:127.0.0.1:9", "--config",
+                                              str(bad)]),
+           "sim-vehicle": lambda: sim_cli.main(["--mavlink", "udpout:127.0.0.1:9", "--config",
+                                                str(bad)]),
+           "camera-node": lambda: camera_node.main(["--pose", "udpin:127.0.0.1:9", "--to",
+                                                    "udpout:127.0.0.1:9", "--config", str(bad)])}
+    assert run[command]() == 2
+    line = _one_line(capsys.readouterr().err)
+    assert line.endswith(f"{bad}: uav.max_accel_m_s2: must be > 0.0, got 0.0")
+    assert line.count(str(bad)) == 1
+    assert not (tmp_path / "r").exists()                # refused before anything started
 
 
 @pytest.mark.unit
