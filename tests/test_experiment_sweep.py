@@ -143,3 +143,26 @@ def test_unreadable_and_invalid_files(tmp_path):
     ok.write_text(yaml.safe_dump({"extra": [{}]}))
     sw = load_sweep(ok)
     assert sw.name == "ok" and len(sw.configs) == 1
+
+
+@pytest.mark.unit
+def test_the_store_keeps_what_the_identity_hashes(tmp_path):
+    """A configuration is stored as it is hashed, so one registered after a key was added
+    reads like one registered before (a report groups them in one family)."""
+    import json
+
+    from guidance.config import identity_dict
+    from guidance.experiment.store import Store
+
+    sw = sweep_from_dict({"extra": [{}, {"sim.loiter_bank_deg": 25.0}]})
+    with Store.open(tmp_path / "runs.db") as store:
+        store.add_sweep(sw, "test", "local")
+        stored = {h: json.loads(text) for h, text in
+                  store.conn.execute("SELECT hash, config_json FROM configs")}
+    default, steep = sw.configs
+    assert stored[default.hash] == identity_dict(default.cfg)
+    assert "daemon" not in stored[default.hash]
+    assert set(stored[default.hash]["sim"]) == {"physics_dt_s"}
+    assert stored[steep.hash]["sim"] == {"physics_dt_s": 2.0, "loiter_bank_deg": 25.0}
+    for sc in sw.configs:
+        assert config_from_dict(stored[sc.hash]) == sc.cfg

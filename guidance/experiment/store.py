@@ -24,6 +24,7 @@ import sys
 import time
 from pathlib import Path
 
+from guidance.config import identity_dict
 from guidance.experiment.sweep import ExperimentError, Sweep, SweepConfig
 
 APP_ID = 0x46564558            # "FVEX": fovtrack experiment
@@ -214,7 +215,7 @@ class Store:
         cfg = sc.cfg
         self.conn.execute(
             "INSERT OR IGNORE INTO configs VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-            (sc.hash, json.dumps(cfg.to_dict(), sort_keys=True), cfg.mode, cfg.planner.kind,
+            (sc.hash, json.dumps(identity_dict(cfg), sort_keys=True), cfg.mode, cfg.planner.kind,
              cfg.scenario.n_targets, cfg.scenario.altitude_m, cfg.planner.lambda1,
              cfg.planner.lambda2, sc.label))
 
