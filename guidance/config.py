@@ -3,7 +3,7 @@
 Every section checks its own values in ``__post_init__`` (type, range, and the rules that tie
 keys together), so a configuration built in code is refused like one read from YAML, with the
 key's dotted path and what is allowed: ``Config(uav=UavConfig(min_speed_m_s=-5))`` raises
-``uav.min_speed_m_s: must be >= 1.0, got -5``. ``load_config(path)`` reads YAML with
+``uav.min_speed_m_s: must be >= 1.0, got -5.0``. ``load_config(path)`` reads YAML with
 ``yaml.safe_load``, refuses unknown keys and puts the file's path in front of every error it
 raises. ``config_key`` is the one reader of dotted keys (``scenario.altitude_m``): ``--set``,
 sweep files and ``with_overrides`` all go through it.

@@ -1,4 +1,4 @@
-"""The strict configuration loader: errors name the key and what is allowed; defaults = SPEC."""
+"""The configuration checks itself: in code and at load, errors name the key and what is allowed."""
 
 from __future__ import annotations
 
