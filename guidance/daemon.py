@@ -25,9 +25,9 @@ Vehicle time only: the vehicle's own stamps (ATTITUDE, the positions, SYSTEM_TIM
 clock; camera frames are placed on it and never move it. Two wall-clock rules: telemetry
 silent for ``stale_after_s`` (1.5 s) of wall time stops the commands until it returns
 (``bridge.clock.Silence``), and a plan is late when its first setpoint left more than
-``plan_deadline_s`` (0.5 s) of vehicle time after its instant, estimated from the newest
-stamp and the vehicle-to-wall rate (``bridge.clock.VehicleRate``). A stamp that goes back by
-more than a second means the vehicle rebooted: the tracker restarts from the cue.
+``daemon.plan_deadline_s`` (0.5 s; ``--plan-deadline``) of vehicle time after its instant,
+estimated from the newest stamp and the vehicle-to-wall rate (``bridge.clock.VehicleRate``).
+A stamp going back by over a second is a reboot: the tracker restarts from the cue.
 """
 
 from __future__ import annotations
@@ -100,7 +100,7 @@ class Daemon:
         self._next_flight_s = 0.0
         self._stop = False
         self.samples: list = []
-        self.ledger = PlanLedger(st.plan_deadline_s)
+        self.ledger = PlanLedger(cfg.daemon.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
         self.events: list = []
 

@@ -13,7 +13,6 @@ class DaemonSettings:
     command_rate_hz: float = 10.0
     heartbeat_period_s: float = 1.0
     stale_after_s: float = 1.5            # wall
-    plan_deadline_s: float = 0.5          # vehicle
     frame_wait_s: float = 0.2             # vehicle
     set_mode: bool = True
     request_rates: bool = True
