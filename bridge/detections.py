@@ -2,7 +2,7 @@
 
 One camera frame goes out as a DETECTION_FRAME (the footprint looked at and the camera pose)
 followed by ``det_count`` DETECTIONs; ``FrameAssembler`` joins them on the receiving side, in
-any arrival order, into the ``guidance.tracker.Frame`` the tracker takes. A frame with a piece
+any arrival order, into the ``guidance.models.Frame`` the tracker takes. A frame with a piece
 missing is dropped whole: a lost DETECTION must not become "looked and saw nothing".
 """
 
@@ -28,6 +28,7 @@ from bridge.fields import (
     us_to_boot_s,
     wrap_pi,
 )
+from guidance.models.frame import Frame
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,10 +154,10 @@ def encode_detection(time_boot_s: float, frame_seq: int, index: int, pos_ne_m: S
         finite(mt, "cov_ee", c[1, 1]), ranged(mt, "score", score, 0.0, 1.0))
 
 
-def encode_frame(frame, frame_seq: int, camera_north_m: float, camera_east_m: float,
+def encode_frame(frame: Frame, frame_seq: int, camera_north_m: float, camera_east_m: float,
                  camera_height_m: float, roll_rad: float, pitch_rad: float, yaw_rad: float,
                  scores: Sequence[float] | None = None) -> list:
-    """A ``guidance.tracker.Frame`` as its DETECTION_FRAME followed by its DETECTIONs.
+    """A ``guidance.models.Frame`` as its DETECTION_FRAME followed by its DETECTIONs.
 
     ``frame.t_s`` is taken as seconds since vehicle boot. At most 255 detections per frame.
     """
@@ -181,14 +182,12 @@ class AssembledFrame:
     header: DetectionFrameHeader
     detections: tuple[DetectionReport, ...]
 
-    def to_tracker_frame(self, t_s: float | None = None):
-        """The ``guidance.tracker.Frame`` (t_s, positions (n, 2), covs (n, 2, 2), footprint (4, 2)).
+    def to_tracker_frame(self, t_s: float | None = None) -> Frame:
+        """The ``guidance.models.Frame`` (t_s, positions (n, 2), covs (n, 2, 2), footprint (4, 2)).
 
         ``t_s``: the frame's time on the caller's clock (``VehicleClock``); default its boot
         time.
         """
-        from guidance.tracker import Frame
-
         n = len(self.detections)
         pos = np.array([d.pos_ne_m for d in self.detections]).reshape(n, 2)
         covs = np.array([d.cov_ne_m2_matrix for d in self.detections]).reshape(n, 2, 2)

@@ -33,8 +33,8 @@ import numpy as np
 
 from guidance.config import Config, whole_ticks
 from guidance.cue import Prior
+from guidance.models.frame import Frame
 from guidance.models.fuel import FuelTable
-from guidance.tracker import Frame
 from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
 
 PHYSICS_DT_S = 0.02                    # 50 Hz of vehicle time

@@ -14,10 +14,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from guidance.config import Config
-from guidance.models.camera import CameraGeometry, footprint_corners_ned_m, in_fov
+from guidance.models.camera import (
+    CameraGeometry,
+    footprint_corners_ned_m,
+    in_fov,
+    points_in_quad,
+)
+from guidance.models.frame import Frame
 from guidance.models.kinematics import uav_step
 from guidance.models.measurement import measurement_cov
-from guidance.tracker.tracker import Frame
 
 
 @dataclass(frozen=True)
@@ -118,8 +123,6 @@ def _cov(r) -> np.ndarray:
 
 def _uniform_in_quad(corners: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """n points uniform in a convex quad (rejection from its bounding box)."""
-    from guidance.models.camera import points_in_quad
-
     lo, hi = corners.min(axis=0), corners.max(axis=0)
     out = np.empty((0, 2))
     while len(out) < n:

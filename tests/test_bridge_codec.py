@@ -11,7 +11,7 @@ from bridge import codec, detections, fields, profiles
 from bridge.dialect import fovtrack
 from bridge.fields import FieldError, GeoOrigin
 from guidance.models.camera import footprint_corners_ned_m, in_fov, points_in_quad
-from guidance.tracker.tracker import Frame, frame_problem
+from guidance.models.frame import Frame, frame_problem
 
 pytestmark = pytest.mark.unit
 
