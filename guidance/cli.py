@@ -27,6 +27,9 @@ from guidance import argtypes, autopilot_table, sitl
 from guidance.argtypes import OneLineParser, UsageError, json_safe
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 
+# The commands' own modules (mission, bench, daemon_cli, experiment.cli, mapview) and matplotlib
+# are imported inside the command that needs them, for the others' start-up; none of these
+# imports breaks a cycle (tests/test_import_direction.py checks them with the rest).
 EXIT_BAD_INPUT = 2
 
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from guidance.config import Config, with_overrides
 from guidance.cue import CueError, Prior
+from guidance.models.camera import CameraGeometry, footprint_corners_ned_m
 from guidance.planner import Belief, PlanResult, make_planner, shift_plan
 from guidance.tracker import Frame, Tracker
 
@@ -92,8 +93,6 @@ class GuidanceController:
         """Pay the first-call costs (compiled kernels loading, caches) before the mission: a
         throw-away tracker folds an empty frame and one with a detection, and the planner plans
         from ``uav`` (4,), from over the first target and from a kilometre away."""
-        from guidance.models.camera import CameraGeometry, footprint_corners_ned_m
-
         c = self.cfg.camera
         geo = CameraGeometry.from_sensor(c.sensor_width_mm, c.sensor_height_mm,
                                          c.focal_length_mm)

@@ -16,7 +16,12 @@ import time
 
 import numpy as np
 
+from bridge import codec
+from bridge.signing import Signing, SigningKeyError
 from guidance import argtypes
+from guidance.config import ConfigError, config_from_dict, load_config
+from guidance.controller import GuidanceController
+from guidance.cue import CueError, Prior
 from guidance.daemon import EXIT_BAD_INPUT, Daemon, DaemonSettings
 
 log = logging.getLogger("guidance")
@@ -80,12 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     if args is None:
         return EXIT_BAD_INPUT
 
-    from bridge import codec
+    # after mavlink_program_args: pymavlink.mavutil picks its default dialect from MAVLINK20
+    # when first imported (bridge/__init__.py), and bridge.link is what imports it
     from bridge.link import Link, LinkError
-    from bridge.signing import Signing, SigningKeyError
-    from guidance.config import ConfigError, config_from_dict, load_config
-    from guidance.controller import GuidanceController
-    from guidance.cue import CueError, Prior
 
     if args.wait_cue is not None and not args.cue:
         print("guidance: --wait-cue needs --cue FILE", file=sys.stderr)

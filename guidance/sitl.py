@@ -32,7 +32,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from guidance import argtypes
+import bridge
+from bridge.link import free_udp_port
+from guidance import argtypes, mapview
 from guidance.argtypes import json_safe
 from guidance.children import child_env as _env
 from guidance.children import python_cmd, stop_process
@@ -46,6 +48,7 @@ from guidance.sitl_autopilot import (
     fly_autopilot,
 )
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
+from sim_vehicle.vehicle import SimWorld
 
 EXIT_BAD_INPUT = 2
 DEFAULT_SPEEDUP = 20.0
@@ -76,9 +79,6 @@ class Children:
 def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
           daemon_args=(), port: int | None = None) -> Children:
     """Write the configuration and the cue into ``report``, start the daemon, then the sim."""
-    from bridge.link import free_udp_port
-    from sim_vehicle.vehicle import SimWorld
-
     report.mkdir(parents=True, exist_ok=True)
     cfg_path, cue_path = report / "config.yaml", report / "cue.yaml"
     cfg_path.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
@@ -186,8 +186,6 @@ def summarise(sim: dict, daemon: dict, speedup: float, mission_altitude_m: float
 
 def plot(report: Path, truth: str = "sim.json") -> Path:
     """trajectory.png: map view (east right, north up) of the UAV, the targets and the looks."""
-    from guidance import mapview
-
     sim = json.loads((report / truth).read_text())
     daemon = json.loads((report / "daemon.json").read_text())
     path = np.array(sim["path"])                           # (n, 3) t, north, east
@@ -335,8 +333,6 @@ def run_args(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import bridge
-
     bridge.enable_mavlink2()
     a = argtypes.parse_args(build_parser(), argv)
     if a is None:

@@ -23,6 +23,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import bridge
 from guidance.config import with_overrides
 from guidance.sitl import default_config, fly
 
@@ -67,8 +68,6 @@ def run(speedups: list[float], seed: int, repeats: int, report: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import bridge
-
     bridge.enable_mavlink2()
     p = argparse.ArgumentParser(prog="python -m guidance.sitl_bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

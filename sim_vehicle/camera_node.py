@@ -46,12 +46,14 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from bridge import codec, detections
+from bridge.fields import MAX_ALT_AMSL_M, MIN_ALT_AMSL_M, FieldError, ranged
+from bridge.signing import Signing, SigningKeyError, load_key
 from guidance import argtypes
-
-if TYPE_CHECKING:
-    from sim_vehicle.camera_pose import FrameOut
+from guidance.argtypes import json_safe
+from guidance.config import ConfigError, config_from_dict, load_config
+from sim_vehicle.camera_pose import CameraCore, FrameOut
 
 log = logging.getLogger("camera-node")
 
@@ -80,9 +82,9 @@ class CameraNode:
                  duration_s: float | None = None, cue_out: str | None = None,
                  signing_key: bytes | None = None, system_id: int = SYSID,
                  clock=time.monotonic):
+        # here, not at the top: main() sets MAVLINK20 first, and pymavlink.mavutil (which
+        # bridge.link imports) picks its default dialect from it when first imported
         from bridge.link import Link
-        from bridge.signing import Signing
-        from sim_vehicle.camera_pose import CameraCore
 
         def signing():
             return None if signing_key is None else Signing(signing_key)
@@ -94,7 +96,7 @@ class CameraNode:
         self.cue_written = False
         self.counters = ShellCounters()
         self.origin: dict | None = None
-        camera = _codec().MAV_COMP_ID_CAMERA
+        camera = codec.MAV_COMP_ID_CAMERA
         self.system_id = system_id
         self.pose = Link(pose_url, source_system=system_id, source_component=camera,
                          target_system=system_id, signing=signing(), clock=clock)
@@ -135,9 +137,6 @@ class CameraNode:
         return frames
 
     def _handle(self, msg) -> None:
-        codec = _codec()
-        from bridge.fields import FieldError
-
         if msg.get_srcComponent() != codec.MAV_COMP_ID_AUTOPILOT1:
             self.counters.foreign_component += 1     # e.g. the sim-vehicle's own camera
             return
@@ -170,8 +169,6 @@ class CameraNode:
             log.info("cue written to %s", self.cue_out)
 
     def _send_frame(self, f: FrameOut) -> None:
-        from bridge import detections
-
         p = f.pose
         for m in detections.encode_frame(f.frame, f.frame_seq, p.north_m, p.east_m, p.height_m,
                                          p.roll_rad, p.pitch_rad, p.yaw_rad):
@@ -180,7 +177,6 @@ class CameraNode:
             self.first_frame_wall = self.clock()
 
     def _service(self) -> None:
-        codec = _codec()
         now = self.clock()
         if now >= self._next_hb:
             hb = codec.encode_heartbeat(codec.MAV_TYPE_CAMERA, codec.MAV_AUTOPILOT_INVALID, 0, 0)
@@ -198,7 +194,6 @@ class CameraNode:
 
     def _request(self, now: float) -> None:
         """Ask for the streams (again, while one is missing) and the origin (a few times)."""
-        codec = _codec()
         lacking = [n for n in STREAM_RATES_HZ
                    if now - self._stream_wall.get(n, -math.inf) > STREAM_FRESH_S]
         first = self._next_request is None
@@ -236,8 +231,6 @@ class CameraNode:
         return {"summary": s, **self.core.record}
 
     def write_record(self, path: str | Path) -> None:
-        from guidance.argtypes import json_safe
-
         Path(path).write_text(json.dumps(json_safe(self.record())))
 
     def close(self) -> None:
@@ -245,17 +238,9 @@ class CameraNode:
         self.to.close()
 
 
-def _codec():
-    from bridge import codec
-
-    return codec
-
-
 def _decode_gps_global_origin(msg) -> dict:
     """GPS_GLOBAL_ORIGIN (49): latitude/longitude degE7, altitude mm AMSL. (To move into
     ``bridge.codec`` as ``decode_gps_global_origin``.)"""
-    from bridge.fields import MAX_ALT_AMSL_M, MIN_ALT_AMSL_M, FieldError, ranged
-
     mt = "GPS_GLOBAL_ORIGIN"
     lat, lon = msg.latitude * 1e-7, msg.longitude * 1e-7          # degE7 -> deg
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
@@ -309,9 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     if args is None:
         return EXIT_BAD_INPUT
 
-    from bridge.link import LinkError
-    from bridge.signing import SigningKeyError, load_key
-    from guidance.config import ConfigError, config_from_dict, load_config
+    from bridge.link import LinkError  # after MAVLINK20: see CameraNode.__init__
 
     try:
         cfg = load_config(args.scenario) if args.scenario else config_from_dict({})

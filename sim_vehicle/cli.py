@@ -19,7 +19,9 @@ import logging
 import signal
 import sys
 
+from bridge.signing import SigningKeyError, load_key
 from guidance import argtypes
+from guidance.config import ConfigError, config_from_dict, load_config
 
 EXIT_BAD_INPUT = 2
 
@@ -72,9 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     if args is None:
         return EXIT_BAD_INPUT
 
+    # after mavlink_program_args: pymavlink.mavutil picks its default dialect from MAVLINK20
+    # when first imported (bridge/__init__.py); bridge.link (the server's links) imports it
     from bridge.link import LinkError
-    from bridge.signing import SigningKeyError, load_key
-    from guidance.config import ConfigError, config_from_dict, load_config
     from sim_vehicle.server import SimServer, SimSettings, StartTimeout
 
     try:

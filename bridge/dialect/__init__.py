@@ -36,6 +36,7 @@ def regenerate(output: Path | str = MODULE_PATH, xml: Path | str = XML_PATH) -> 
     The XML's includes are resolved next to it. Returns the path written. Raises RuntimeError
     when mavgen reports failure.
     """
+    # here, not at the top: only a regeneration needs mavgen (no import cycle behind it)
     from importlib.metadata import version
 
     from pymavlink.generator import mavgen

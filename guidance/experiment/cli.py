@@ -94,7 +94,7 @@ def cmd_experiment(args) -> int:
             code = EXIT_FAILED
         summary = experiment_summary(sweep, store, runs, outcome)
         if args.report and not (outcome.interrupted or outcome.fatal):
-            from guidance.experiment.report import render_report
+            from guidance.experiment.report import render_report  # see cmd_report
             index = render_report(store, args.report)
             print(f"{prog}: report in {index}", file=sys.stderr)
             summary["report"] = str(index)
@@ -106,6 +106,8 @@ def cmd_experiment(args) -> int:
 
 
 def cmd_report(args) -> int:
+    # here, not at the top: the report's tables load the numba models, which a sweep's driver
+    # does not need; it breaks no cycle
     from guidance.experiment.report import render_report
 
     try:

@@ -5,6 +5,8 @@ altitude through the NBO burn ratios in order, one marker shape per ratio; the b
 unconnected markers of their own shapes in the altitude's colour. Energy axes carry the
 physical floor (wings level at 16 m/s: 10.93 Wh over 400 s). Error axes are logarithmic when the
 errors span more than a factor of 20 (a lost target costs kilometres, a held one metres).
+matplotlib is the ``plots`` extra: ``render_figures`` imports it and raises ImportError
+without it.
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from guidance.argtypes import json_safe
+from guidance.experiment.figures import render_figures
 from guidance.experiment.stats import prop_ci
 from guidance.experiment.store import Store
 from guidance.experiment.sweep import ExperimentError
@@ -222,7 +223,6 @@ def _family_markdown(fam: Family, outdir: Path, prefix: str, figures: bool) -> t
         parts += [two, ""]
     if figures:
         try:
-            from guidance.experiment.figures import render_figures
             figs = render_figures(fam.entries, outdir, prefix, fam.floor_wh)
         except ImportError:
             figs = []

@@ -26,6 +26,7 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from guidance.config import config_from_dict
 from guidance.experiment.progress import Progress
 from guidance.experiment.store import Store
 from guidance.experiment.sweep import ExperimentError, Sweep
@@ -36,7 +37,8 @@ SCHEDULER_TIMEOUT_S = 10.0
 
 def run_one(config_dict: dict, seed: int) -> dict:
     """One run of one configuration: the row of ``runs`` (without its configuration hash)."""
-    from guidance.config import config_from_dict
+    # here, not at the top: the driver process schedules runs without numba's and scipy's
+    # start-up (the workers pay it once each); it breaks no cycle
     from guidance.mission import run_mission
 
     cfg = config_from_dict(config_dict)

@@ -22,6 +22,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from importlib.metadata import version
 from pathlib import Path
 
 from guidance.experiment.sweep import ExperimentError, Sweep, SweepConfig
@@ -88,7 +89,6 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         pass
     try:
-        from importlib.metadata import version
         return f"fovtrack {version('fovtrack')}"
     except Exception:
         return "unknown"
