@@ -31,8 +31,13 @@ import time
 from pathlib import Path
 
 from bridge.codec import MSG_ID
-from guidance.sitl_vehicles import SitlVehicle, SitlVehicleError, require_file, tcp_listening
 from guidance.sitl_vehicles.gcs import GcsSession
+from guidance.sitl_vehicles.launcher import (
+    SitlVehicle,
+    SitlVehicleError,
+    require_file,
+    tcp_listening,
+)
 
 log = logging.getLogger(__name__)
 

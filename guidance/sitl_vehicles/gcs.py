@@ -39,7 +39,7 @@ from bridge.codec import (
 )
 from bridge.dialect import fovtrack as mavlink
 from bridge.link import Link, LinkError
-from guidance.sitl_vehicles import SitlVehicleError, VehicleTimeout
+from guidance.sitl_vehicles.launcher import SitlVehicleError, VehicleTimeout
 
 log = logging.getLogger(__name__)
 

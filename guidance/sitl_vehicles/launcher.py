@@ -1,19 +1,8 @@
-"""Launchers that put a real SITL autopilot in the air for the daemon: ArduPlane and PX4 SIH.
+"""What both SITL launchers share: ``SitlVehicle`` (the interface: start, takeoff, rtl,
+set_mode, pause/resume, stop, the URLs and ports), its errors and the file and port checks.
 
-Each launcher runs the autopilot's own SITL binary as an external program (never imported or
-vendored: ArduPilot is GPL-3.0) in a scratch working directory, in its own process group, with
-ports shifted by an instance number so several can run side by side. A ``GcsSession``
-(``gcs.py``) on the autopilot's ground-station link takes it off and records a telemetry trace;
-the daemon then connects to ``daemon_url`` and a camera process to ``pose_url``:
-
-    with ArduPlaneSitl(binary, defaults_parm, workdir, instance=1) as plane:
-        plane.takeoff(altitude_m=200)
-        run_daemon(plane.daemon_url)      # e.g. guidance.daemon_cli --mavlink <url>
-        plane.rtl()
-
-``SitlVehicle`` is the interface both share (start, takeoff, rtl, set_mode, pause/resume,
-stop, the URLs and ports). Errors are ``SitlVehicleError`` with a sentence a user can act on;
-``VehicleTimeout`` is a wait that ran out (of vehicle time, or of its wall-clock backstop).
+``SitlVehicleError`` carries a sentence a user can act on; ``VehicleTimeout`` is a wait that
+ran out (of vehicle time, or of its wall-clock backstop).
 """
 
 from __future__ import annotations
@@ -232,9 +221,3 @@ class SitlVehicle:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-
-from guidance.sitl_vehicles.gcs import CommandRefused, GcsSession, VehicleState  # noqa: E402
-
-__all__ = ["SitlVehicleError", "VehicleTimeout", "SitlBinaryMissing", "SitlVehicle",
-           "GcsSession", "VehicleState", "CommandRefused", "require_file", "tcp_port_free",
-           "udp_port_free", "tcp_listening"]

@@ -37,8 +37,8 @@ import shutil
 from pathlib import Path
 
 from bridge.codec import MSG_ID
-from guidance.sitl_vehicles import SitlVehicle, SitlVehicleError, require_file
 from guidance.sitl_vehicles.gcs import GcsSession
+from guidance.sitl_vehicles.launcher import SitlVehicle, SitlVehicleError, require_file
 
 log = logging.getLogger(__name__)
 
