@@ -3,11 +3,13 @@
 - ``bridge.dialect``: ``fovtrack.xml`` (DETECTION_FRAME 59000, DETECTION 59001, over
   ``common.xml``) and its committed mavgen module ``bridge.dialect.fovtrack``.
 - ``bridge.codec``: pure functions between pymavlink message objects and typed values with
-  units in their names; wire units (degE7, mm, cm/s, cdeg, hJ, cA, mAh, mV, time_boot_ms)
-  appear only in the codecs. Decoders raise ``FieldError`` on NaN, infinite or out-of-range
-  fields. ``bridge.detections``: the camera's DETECTION_FRAME / DETECTION codec and the frame
-  assembler; ``bridge.fields``: the shared field checks, ``FieldError``, quaternions and the
-  geodetic origin (``GeoOrigin``); ``bridge.profiles``: how ArduPlane and PX4 read a command.
+  units in their names (written in ``bridge.telemetry``, ``bridge.commands`` and
+  ``bridge.enums``, re-exported by ``bridge.codec``); wire units (degE7, mm, cm/s, cdeg, hJ,
+  cA, mAh, mV, time_boot_ms) appear only in the codecs. Decoders raise ``FieldError`` on NaN,
+  infinite or out-of-range fields. ``bridge.detections``: the camera's DETECTION_FRAME /
+  DETECTION codec and the frame assembler; ``bridge.fields``: the shared field checks,
+  ``FieldError``, quaternions and the geodetic origin (``GeoOrigin``); ``bridge.profiles``:
+  how ArduPlane and PX4 read a command.
 - ``bridge.link``: ``Link``, one pymavlink connection with an explicit connection string,
   dialect and source ids; ``recv(deadline_s)`` / ``send(msg)``; bad data counted, not raised.
 - ``bridge.clock``: ``VehicleClock``, vehicle seconds from time_boot_ms / time_usec, reboots
