@@ -6,7 +6,8 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt``:
 1. telemetry that is due at ``t`` (state at ``t``): HEARTBEAT 1 Hz, ATTITUDE 20 Hz,
    GLOBAL_POSITION_INT and LOCAL_POSITION_NED 10 Hz, VFR_HUD 4 Hz, SYS_STATUS 1 Hz,
    BATTERY_STATUS 2 Hz, SYSTEM_TIME 1 Hz, HOME_POSITION 0.1 Hz (rates in vehicle time, changed
-   with MAV_CMD_SET_MESSAGE_INTERVAL), on every output;
+   with MAV_CMD_SET_MESSAGE_INTERVAL; the messages are built in ``sim_vehicle.streams``), on
+   every output;
 2. the camera frame when one is due: DETECTION_FRAME then its DETECTIONs, sent by the camera
    component (MAV_COMP_ID_CAMERA) of our system;
 3. the control for the tick (``Autopilot``: the held attitude target, or the loiter after 3 s
@@ -17,9 +18,9 @@ for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTE
 DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
 COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED). Ground-station handshakes:
 PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small read-only parameter table, the
-mission protocol with an empty mission. A field that is NaN or out of range
-(``bridge.fields.FieldError``) drops its message and is counted; with a signing key, the links
-drop and count unsigned and badly signed frames.
+mission protocol with an empty mission (``sim_vehicle.handshakes``). A field that is NaN or out
+of range (``bridge.fields.FieldError``) drops its message and is counted; with a signing key,
+the links drop and count unsigned and badly signed frames.
 
 Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
 arrives (a daemon or a ground station), so a slow-starting daemon does not miss the start of
@@ -44,6 +45,8 @@ from bridge.link import Link
 from bridge.signing import Signing
 from guidance.config import Config
 from guidance.models.fuel import FuelTable
+from sim_vehicle import handshakes, streams
+from sim_vehicle.streams import DEFAULT_PERIOD_US, FIRST_STREAMS, LATER_STREAMS, STREAMS_BY_ID
 from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, SimWorld
 
 log = logging.getLogger("sim-vehicle")
@@ -55,17 +58,7 @@ RECORD_PATH_EVERY_TICKS = 25           # the UAV path in the record: every 0.5 s
 # common.xml numbers the codec does not name
 MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_MISSION_UNSUPPORTED = 3
 FIRMWARE_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255     # 0.1.0 official
-# Telemetry and its default period in microseconds of vehicle time (SPEC, "Vehicle to daemon")
-DEFAULT_PERIOD_US = {
-    "HEARTBEAT": 1_000_000, "ATTITUDE": 50_000, "GLOBAL_POSITION_INT": 100_000,
-    "LOCAL_POSITION_NED": 100_000, "VFR_HUD": 250_000, "SYS_STATUS": 1_000_000,
-    "BATTERY_STATUS": 500_000, "SYSTEM_TIME": 1_000_000, "HOME_POSITION": 10_000_000,
-}
-FIRST_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED")            # sent before the frame
-LATER_STREAMS = tuple(n for n in DEFAULT_PERIOD_US if n not in FIRST_STREAMS)
-STREAMS_BY_ID = {codec.MSG_ID[name]: name for name in DEFAULT_PERIOD_US}
 CAPABILITIES = (codec.MAV_PROTOCOL_CAPABILITY_MAVLINK2
                 | codec.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
 
@@ -128,7 +121,8 @@ class SimServer:
         self.next_due_us = {name: 0 for name in self.period_us}
         self.links: list[Link] = []
         self.cameras: list[Link] = []
-        self.params = self._param_table()
+        self.params = handshakes.param_table(SYSID, cfg.uav, settings.attitude_timeout_s,
+                                             settings.speedup, settings.loiter_bank_deg)
         self._throttle = 0.0
         self._full_power_w = FuelTable.paper().power_w(cfg.uav.max_speed_m_s,
                                                        cfg.uav.max_bank_rad)
@@ -278,55 +272,16 @@ class SimServer:
                 nxt = self.next_due_us[name] + period
                 self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
                 if name == "HEARTBEAT" and self.cameras:
-                    self._send_camera([_camera_heartbeat()])
+                    self._send_camera([streams.camera_heartbeat()])
 
     def _telemetry(self, name: str, t: float) -> list:
-        w, u = self.world, self.world.uav
-        alt_amsl = self.origin.alt_amsl_m + w.altitude_m
-        vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(u.heading_rad)
-        hdg_deg = math.degrees(u.heading_rad) % 360.0
-        b = w.battery
-        if name == "HEARTBEAT":
-            return [self._heartbeat()]
-        if name == "ATTITUDE":
-            yaw_rate = 9.80665 * math.tan(u.bank_rad) / u.speed_m_s      # g tan(phi) / V
-            return [codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad, 0.0, 0.0,
-                                          yaw_rate)]
-        if name == "GLOBAL_POSITION_INT":
-            lat, lon, _ = self.origin.to_geodetic(u.north_m, u.east_m, -w.altitude_m)
-            return [codec.encode_global_position_int(t, lat, lon, alt_amsl, w.altitude_m, vn,
-                                                     ve, 0.0, hdg_deg)]
-        if name == "LOCAL_POSITION_NED":
-            return [codec.encode_local_position_ned(t, u.north_m, u.east_m, -w.altitude_m, vn,
-                                                    ve, 0.0)]
-        if name == "VFR_HUD":
-            return [codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s, hdg_deg, self._throttle,
-                                         alt_amsl, 0.0)]
-        if name == "SYS_STATUS":
-            return [codec.encode_sys_status(b.voltage_v, b.current_a, b.remaining_pct)]
-        if name == "BATTERY_STATUS":
-            return [codec.encode_battery_status(b.energy_wh, b.current_a, b.consumed_mah,
-                                                b.voltage_v, b.remaining_pct)]
-        if name == "SYSTEM_TIME":
-            return [codec.encode_system_time(None, t)]
-        if name == "HOME_POSITION":
-            o = self.origin
-            return [codec.encode_home_position(o.lat_deg, o.lon_deg, o.alt_amsl_m,
-                                               time_boot_s=t)]
-        raise KeyError(name)
-
-    def _heartbeat(self):
-        ap = self.autopilot
-        custom = codec.ARDUPLANE_MODE_GUIDED if ap.mode == GUIDED else codec.ARDUPLANE_MODE_LOITER
-        base = (codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | codec.MAV_MODE_FLAG_SAFETY_ARMED
-                | codec.MAV_MODE_FLAG_GUIDED_ENABLED)
-        return codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING,
-                                      codec.MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom)
+        return streams.telemetry(name, self.world, self.origin, self.autopilot.mode,
+                                 self._throttle, t)
 
     def _send_heartbeats(self) -> None:
-        self._send_all([self._heartbeat()])
+        self._send_all([streams.heartbeat(self.autopilot.mode)])
         if self.cameras:
-            self._send_camera([_camera_heartbeat()])
+            self._send_camera([streams.camera_heartbeat()])
 
     def _send_all(self, msgs: list) -> None:
         for link in self.links:
@@ -369,10 +324,10 @@ class SimServer:
                 self._command_int(value, src, link)
         elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             _bump(self.counters.handshakes, mtype)
-            self._params(msg, mtype, link)
+            self._reply(link, handshakes.param_replies(msg, mtype, self.params))
         elif mtype in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
             _bump(self.counters.handshakes, mtype)
-            self._mission(msg, mtype, src, link)
+            self._reply(link, handshakes.mission_replies(msg, mtype, src))
         else:
             _bump(self.counters.ignored, mtype)
 
@@ -439,38 +394,10 @@ class SimServer:
         link.send(codec.encode_command_ack(cmd.command, res, target_system=src[0],
                                            target_component=src[1]))
 
-    def _param_table(self) -> dict[str, float]:
-        u = self.cfg.uav
-        return {"SYSID_THISMAV": float(SYSID), "GUIDED_TIMEOUT": self.settings.attitude_timeout_s,
-                "ROLL_LIMIT_DEG": u.max_bank_deg, "AIRSPEED_MIN": u.min_speed_m_s,
-                "AIRSPEED_MAX": u.max_speed_m_s, "SIM_SPEEDUP": self.settings.speedup,
-                "SIM_LOIT_BANK": self.settings.loiter_bank_deg}
-
-    def _params(self, msg, mtype: str, link: Link) -> None:
-        names = list(self.params)
-        if mtype == "PARAM_REQUEST_LIST":
-            wanted = names
-        else:
-            pid = msg.param_id.decode(errors="replace") if isinstance(msg.param_id, bytes) \
-                else str(msg.param_id)
-            pid = pid.rstrip("\x00")
-            idx = getattr(msg, "param_index", -1)
-            if mtype == "PARAM_REQUEST_READ" and idx is not None and 0 <= idx < len(names):
-                pid = names[idx]
-            wanted = [pid] if pid in self.params else []     # PARAM_SET: read-only, echo
-        for name in wanted:
-            link.send(codec.encode_param_value(name, self.params[name], names.index(name),
-                                               len(names)))
-
-    def _mission(self, msg, mtype: str, src: tuple[int, int], link: Link) -> None:
-        mission_type = getattr(msg, "mission_type", codec.MAV_MISSION_TYPE_MISSION)
-        if mtype == "MISSION_REQUEST_LIST":
-            link.send(codec.encode_mission_count(src[0], src[1], 0, mission_type))
-        else:
-            ok = mtype == "MISSION_CLEAR_ALL" or msg.count == 0
-            link.send(codec.encode_mission_ack(
-                src[0], src[1], codec.MAV_MISSION_ACCEPTED if ok else MAV_MISSION_UNSUPPORTED,
-                mission_type))
+    @staticmethod
+    def _reply(link: Link, msgs: list) -> None:
+        for m in msgs:
+            link.send(m)
 
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:
@@ -498,10 +425,6 @@ class SimServer:
     def close(self) -> None:
         for link in self.links + self.cameras:
             link.close()
-
-
-def _camera_heartbeat():
-    return codec.encode_heartbeat(codec.MAV_TYPE_CAMERA, codec.MAV_AUTOPILOT_INVALID, 0, 0)
 
 
 def _outgoing(url: str) -> bool:
