@@ -34,6 +34,10 @@ from guidance.config import (
     with_overrides,
 )
 
+# The commands' own modules (mission, bench, daemon_cli, experiment.cli, mapview) and matplotlib
+# are imported inside the command that needs them, for the others' start-up; none of these
+# imports breaks a cycle (tests/test_import_direction.py checks them with the rest).
+
 
 def _parse_value(text: str) -> Any:
     """A ``--set`` value: YAML scalar (``200``, ``robust``, ``true``), numbers like ``1e3`` too."""

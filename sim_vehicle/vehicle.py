@@ -37,8 +37,8 @@ import numpy as np
 
 from guidance.config import Config, ConfigError, whole_ticks
 from guidance.cue import Prior
+from guidance.models.frame import Frame
 from guidance.models.fuel import FuelTable
-from guidance.tracker import Frame
 from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
 
 ATTITUDE_TIMEOUT_S = 3.0               # ArduPlane's guided attitude timeout

@@ -22,6 +22,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from importlib.metadata import version
 from pathlib import Path
 
 from guidance.config import identity_dict
@@ -89,7 +90,6 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         pass
     try:
-        from importlib.metadata import version
         return f"fovtrack {version('fovtrack')}"
     except Exception:
         return "unknown"
