@@ -24,6 +24,7 @@ frames across datagrams (a raw serial-to-UDP bridge) needs ``udp_framing="stream
 
 ``udp:HOST:PORT`` / ``udpin:`` listen (and can send only once a peer has sent, then to every
 peer heard); ``udpout:`` sends; ``tcp:``/``tcpin:`` and serial devices work as in mavutil.
+In-process links with no socket (``bridge.loopback``) run on a ``ChannelPort``, read as UDP is.
 """
 
 from __future__ import annotations
@@ -97,6 +98,35 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
+class ChannelPort(mavutil.mavfile):
+    """A pymavlink port over in-process byte channels (``bridge.loopback``), read as UDP is.
+
+    ``take()`` gives the next datagram's bytes or None, ``put(bytes)`` takes one frame sent,
+    and ``wait(timeout_s)`` is called where a socket would block (nothing in this process can
+    arrive meanwhile unless the caller runs the peer or moves the clock).
+    """
+
+    def __init__(self, take: Callable[[], bytes | None], put: Callable[[bytes], None],
+                 wait: Callable[[float], None], source_system: int, source_component: int):
+        super().__init__(None, "loopback", source_system=source_system,
+                         source_component=source_component, input=False)
+        self._take, self._put, self._wait = take, put, wait
+
+    def recv(self, n=None) -> bytes:
+        return self._take() or b""
+
+    def write(self, buf) -> int:
+        self._put(bytes(buf))
+        return len(buf)
+
+    def select(self, timeout: float) -> bool:
+        self._wait(timeout)
+        return True
+
+    def close(self) -> None:
+        pass
+
+
 class Link:
     """A pymavlink connection speaking MAVLink 2 with the fovtrack dialect.
 
@@ -133,11 +163,7 @@ class Link:
         self._clock = clock
         self._wall_clock = wall_clock
         self._pending: deque = deque()
-        try:
-            conn = mavutil.mavlink_connection(url, source_system=source_system,
-                                              source_component=source_component, dialect=None)
-        except Exception as e:  # mavutil raises whatever its transport raises
-            raise LinkError(f"cannot open MAVLink connection {url!r}: {e}") from e
+        conn = self._open(url, source_system, source_component)
         mav = _MAVLink(conn, srcSystem=source_system, srcComponent=source_component)
         mav.robust_parsing = True     # bad bytes come back as BAD_DATA, never as exceptions
         conn.mav = mav
@@ -145,7 +171,8 @@ class Link:
         conn.WIRE_PROTOCOL_VERSION = fovtrack.WIRE_PROTOCOL_VERSION
         conn.first_byte = False       # keep auto_mavlink_version from replacing conn.mav
         self._conn = conn
-        self._datagrams = isinstance(conn, mavutil.mavudp) and udp_framing == "datagram"
+        self._datagrams = isinstance(conn, (mavutil.mavudp, ChannelPort)) \
+            and udp_framing == "datagram"
         self.signing = signing
         if signing is not None:
             conn.setup_signing(signing.key, sign_outgoing=signing.sign_outgoing,
@@ -155,6 +182,15 @@ class Link:
             signing.bind(mav.signing)
         self._tlog_owned = isinstance(tlog, (str, Path))
         self._tlog = open(tlog, "wb") if self._tlog_owned else tlog
+
+    def _open(self, url: str, source_system: int, source_component: int):
+        """The transport under the link: a pymavlink connection (``bridge.loopback`` gives a
+        ``ChannelPort`` instead)."""
+        try:
+            return mavutil.mavlink_connection(url, source_system=source_system,
+                                              source_component=source_component, dialect=None)
+        except Exception as e:  # mavutil raises whatever its transport raises
+            raise LinkError(f"cannot open MAVLink connection {url!r}: {e}") from e
 
     # ---- receiving ------------------------------------------------------------------------
     def recv(self, deadline_s: float):
