@@ -73,7 +73,7 @@ class WireCounters:
     put: int = 0                 # frames put on the wire
     delivered: int = 0           # taken off it (duplicates counted twice)
     dropped: int = 0
-    corrupted: int = 0
+    corrupted: int = 0           # delivered with a byte changed (a duplicated one twice)
     duplicated: int = 0
     reordered: int = 0
 
@@ -94,9 +94,9 @@ class Wire:
         self.faults = faults or Faults()
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.counters = WireCounters()
-        self._queue: list = []              # heap of (due_s, order, frame)
+        self._queue: list = []              # heap of (due_s, order, frame, corrupted)
         self._order = itertools.count()
-        self._held: tuple[float, list[bytes]] | None = None
+        self._held: tuple[float, list[bytes], bool] | None = None
 
     def put(self, frame: bytes) -> None:
         f, c = self.faults, self.counters
@@ -105,33 +105,35 @@ class Wire:
         if u[0] < f.drop:
             c.dropped += 1
             return
-        if u[1] < f.corrupt and frame:
+        corrupted = u[1] < f.corrupt and bool(frame)
+        if corrupted:
             b = bytearray(frame)
             b[int(u[5] * len(b))] ^= 1 + int(u[6] * 255)         # a nonzero XOR: always changed
             frame = bytes(b)
-            c.corrupted += 1
         copies = [frame, frame] if u[2] < f.duplicate else [frame]
         c.duplicated += len(copies) - 1
         due = self.clock() + f.delay_s + f.jitter_s * u[4]
         if u[3] < f.reorder and self._held is None:
-            self._held = (due, copies)
+            self._held = (due, copies, corrupted)
             c.reordered += 1
             return
-        self._enqueue(due, copies)
+        self._enqueue(due, copies, corrupted)
         if self._held is not None:
-            held_due, held = self._held
+            held_due, held, held_corrupted = self._held
             self._held = None
-            self._enqueue(max(due, held_due), held)
+            self._enqueue(max(due, held_due), held, held_corrupted)
 
-    def _enqueue(self, due: float, frames: list[bytes]) -> None:
+    def _enqueue(self, due: float, frames: list[bytes], corrupted: bool) -> None:
         for fr in frames:
-            heapq.heappush(self._queue, (due, next(self._order), fr))
+            heapq.heappush(self._queue, (due, next(self._order), fr, corrupted))
 
     def take(self) -> bytes | None:
         """The next frame due by ``clock()``, or None."""
         if self._queue and self._queue[0][0] <= self.clock():
+            _, _, frame, corrupted = heapq.heappop(self._queue)
             self.counters.delivered += 1
-            return heapq.heappop(self._queue)[2]
+            self.counters.corrupted += corrupted
+            return frame
         return None
 
     def ready(self) -> bool:

@@ -109,11 +109,15 @@ def _bump(d: dict, key) -> None:
 
 
 class SimServer:
-    """The sim vehicle on one primary link and any number of extra outputs."""
+    """The sim vehicle on one primary link and any number of extra outputs.
 
-    def __init__(self, cfg: Config, seed: int, url: str, *, outs: tuple[str, ...] = (),
+    ``url`` and each of ``outs``: a connection string, or a ``Link`` already open (as
+    ``bridge.loopback`` makes); ``cameras``: open links for the camera component.
+    """
+
+    def __init__(self, cfg: Config, seed: int, url: str | Link, *, outs: tuple = (),
                  settings: SimSettings | None = None, signing_key: bytes | None = None,
-                 clock=time.monotonic):
+                 clock=time.monotonic, cameras: tuple[Link, ...] = ()):
         self.cfg = cfg
         self.seed = seed
         self.settings = settings = settings or SimSettings()
@@ -139,7 +143,11 @@ class SimServer:
         self.record = {"path": [], "steps": [], "frames": []}
         self.started_wall: float | None = None
         self.flying_wall_s: float | None = None
+        self.cameras += cameras
         for u in (url, *outs):
+            if isinstance(u, Link):           # already open (an in-process bridge.loopback)
+                self.links.append(u)
+                continue
             sign = Signing(signing_key) if signing_key is not None else None
             self.links.append(Link(u, source_system=SYSID,
                                    source_component=codec.MAV_COMP_ID_AUTOPILOT1, signing=sign))

@@ -220,3 +220,13 @@ def fly_while(sim, daemon, sender, backstop_s: float = 60.0) -> None:
         stop.set()
         t.join(5.0)
         daemon.stop()
+
+
+def turning_energy_wh(energy_wh: float, speeds_m_s, dt_s: float) -> float:
+    """The energy spent turning: ``energy_wh`` less that of straight-and-level flight at the
+    speeds flown, ``sum P(V_k, 0) dt / 3600`` over speeds sampled every ``dt_s`` (Table I's
+    level column, ``guidance.models.fuel``). Zero for a straight-and-level flight."""
+    from guidance.models.fuel import FuelTable
+
+    table = FuelTable.paper()
+    return energy_wh - sum(table.power_w(v, 0.0) for v in speeds_m_s) * dt_s / 3600.0
