@@ -71,6 +71,7 @@ class LoopbackSitl:
     settings: DaemonSettings = field(default_factory=DaemonSettings)
     tlog: object = None                              # the daemon's tlog (stamped on the wall)
     watch: bool = False                              # a ground station on the sim's --out
+                                                     # (``out``; the GCS's link ``watcher``)
 
     def __post_init__(self):
         self.wall = FakeClock()
@@ -85,6 +86,7 @@ class LoopbackSitl:
         self.daemon: Daemon | None = None
         self.daemon_link: LoopbackLink | None = None
         self.vehicle_links: list[LoopbackLink] = []
+        self.out: LoopbackLink | None = None
         self.watcher: LoopbackLink | None = None
         self.each_wait: list = []                    # fn(rig), every time the sim waits
         self._actions: list = []                     # (t_s, fn) at a vehicle time
@@ -125,7 +127,7 @@ class LoopbackSitl:
     def boot_sim(self, duration_s: float, seed: int | None = None) -> SimServer:
         """A sim vehicle (vehicle time from 0) on new links joined to the daemon's."""
         self._close_sim()
-        self.watcher = None
+        self.out = self.watcher = None
         kw = {"source_system": 1, "clock": self.wall}
         primary = self.net.link(faults=self.to_vehicle, name="vehicle",
                                 source_component=codec.MAV_COMP_ID_AUTOPILOT1, **kw)
@@ -133,11 +135,12 @@ class LoopbackSitl:
         self.vehicle_links = [primary, camera]
         outs = ()
         if self.watch:
-            out = self.net.link(name="out", source_component=codec.MAV_COMP_ID_AUTOPILOT1, **kw)
+            self.out = self.net.link(name="out", source_component=codec.MAV_COMP_ID_AUTOPILOT1,
+                                     **kw)
             self.watcher = self.net.link(name="gcs", source_system=255, source_component=190,
                                          target_system=1, clock=self.wall)
-            self.net.join(out, self.watcher)
-            outs = (out,)
+            self.net.join(self.out, self.watcher)
+            outs = (self.out,)
         if self.daemon_link is not None:
             for v in self.vehicle_links:
                 self.net.join(self.daemon_link, v)

@@ -1,9 +1,10 @@
-"""Faults at the sim vehicle's door, while the daemon flies it over loopback.
+"""Faults at the sim vehicle's door, while the daemon flies it.
 
-- signing on (both ends keyed): unsigned and wrongly signed commands injected on a second
-  output are rejected and counted, and the vehicle flies on under the signed daemon;
-- commands with NaN or out-of-range fields (and garbage) are rejected and counted, and the
-  vehicle flies on.
+- signing on (both processes keyed with ``--signing-key``, over loopback UDP): unsigned and
+  wrongly signed commands injected on a second output are rejected and counted, and the
+  vehicle flies on under the signed daemon;
+- commands with NaN or out-of-range fields (and garbage) on a second output are rejected and
+  counted, and the vehicle flies on (in process: ``tests/loopback_sitl.py``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import time
 
 import numpy as np
 import pytest
+from loopback_sitl import LoopbackSitl
 from sitl_support import LOCALHOST, fly_while, start_daemon, start_sim, write_config, write_cue
 
 from bridge.dialect import fovtrack
@@ -101,7 +103,7 @@ def test_signing_rejects_unsigned_and_wrongly_signed_commands(tmp_path):
     assert summary["plans"] == 10 and summary["all_observed"]
 
 
-def test_bad_command_fields_are_rejected_and_counted(tmp_path):
+def test_bad_command_fields_are_rejected_and_counted():
     rng = np.random.default_rng(3)
     nan = float("nan")
 
@@ -112,10 +114,26 @@ def test_bad_command_fields_are_rejected_and_counted(tmp_path):
                 _pack(_attitude_target(0.5, rate=nan)),                    # NaN body rate
                 rng.bytes(40)]                                              # garbage
 
-    sim, daemon, sent = _fly_with_injector(tmp_path, datagrams, signing=False)
-    s = sim.data()["summary"]
-    assert s["rejected_fields"]["SET_ATTITUDE_TARGET"] >= 0.65 * sent   # four in five
+    sent, next_wall = [0], [0.0]
+
+    def inject(rig):                 # on the sim's second output, 5 every 10 ms of wall time
+        if rig.sim is None or rig.sim.started_wall is None:
+            return                   # from when the sim flies ...
+        while rig.wall() >= next_wall[0]:
+            for d in datagrams():
+                rig.out.inbox.put(d)
+                sent[0] += 1
+            next_wall[0] = max(next_wall[0], rig.wall()) + 0.01
+
+    cfg = with_overrides(default_config(), {"scenario.duration_s": 40.0})
+    with LoopbackSitl(cfg, 0, speedup=20.0, watch=True) as rig:
+        rig.each_wait.append(inject)
+        rig.fly()                    # ... until it stops
+    sim, daemon = rig.sim_record(), rig.daemon_record()
+    s = sim["summary"]
+    assert sent[0] > 400
+    assert s["rejected_fields"]["SET_ATTITUDE_TARGET"] >= 0.65 * sent[0]   # four in five
     assert s["links"][1]["bad_data"] > 0
-    assert s["loiter_entries"] == 0 and "rejected SET_ATTITUDE_TARGET" in sim.text()
-    summary = summarise(sim.data(), daemon.data(), 20.0)
+    assert s["loiter_entries"] == 0 and "rejected SET_ATTITUDE_TARGET" in rig.text("sim-vehicle")
+    summary = summarise(sim, daemon, 20.0)
     assert summary["plans"] == 10 and summary["all_observed"] and summary["error_m_mean"] < 20
