@@ -203,7 +203,10 @@ def test_garbage_bad_crc_and_truncation_are_counted_not_raised(pair, raw):
     bad_crc = bytearray(good)
     bad_crc[-1] ^= 0xFF
     clean_garbage = bytes(b for b in rng.bytes(300) if b not in (0xFD, 0xFE))
-    for dgram in (rng.bytes(300), bytes(bad_crc), good[:-4], good,        # one of each
+    raw.sendto(bytes(bad_crc), (LOCALHOST, port))               # a bad CRC alone first:
+    drain_until(daemon, lambda: daemon.counters.bad_data >= 1)
+    assert daemon.counters.bad_data == 1 and "CRC" in daemon.counters.last_bad_reason
+    for dgram in (rng.bytes(300), good[:-4], good,                        # one of each
                   clean_garbage + good, good[:7], good):                  # spliced, cut
         raw.sendto(dgram, (LOCALHOST, port))
     got = drain_until(daemon, lambda: daemon.counters.accepted >= 3)
@@ -211,7 +214,6 @@ def test_garbage_bad_crc_and_truncation_are_counted_not_raised(pair, raw):
     c = daemon.counters
     assert c.bad_data >= 3                           # random bytes, bad CRC, spliced garbage
     assert c.truncated >= 2                          # the two cut frames, dropped whole
-    assert "CRC" in c.last_bad_reason or c.bad_data >= 3
 
 
 def test_high_rate_faults_lose_no_good_message(pair, raw):
