@@ -94,8 +94,17 @@ def test_newer_schema_missing_and_directory(tmp_path):
 def test_empty_file_becomes_a_store(tmp_path):
     db = tmp_path / "empty.sqlite"
     db.touch()
+    with pytest.raises(ExperimentError, match="an empty database"):
+        Store.open(db, readonly=True)                # nothing to read in it yet
     Store.open(db).close()
+    assert db.read_bytes()[:16] == b"SQLite format 3\x00"
+    with Store.open(db, readonly=True) as st:         # refused above while it was empty
+        assert st.sweeps() == [] and st.configs() == [] and st.rows() == []
     Store.check(db)
+    with Store.open(db) as st:                       # and it takes rows
+        sw = _sweep()
+        st.add_sweep(sw, "guidance experiment s.yaml", "test")
+        assert st.insert_run(_row(sw.configs[0].hash, 0))
 
 
 @pytest.mark.unit
