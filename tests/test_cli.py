@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -75,11 +73,14 @@ def test_mission_plot_into_a_missing_directory_is_refused_before_flying(tmp_path
     (["--set", "scenario.nope=1"], "scenario.nope"),
     (["--set", "nope.x=1"], "nope"),
     (["--set", "scenario.altitude_m=-5"], "scenario.altitude_m"),
+    (["--set", "uav.max_bank_deg=abc"], "uav.max_bank_deg"),     # not a number
     (["--set", "mode=fast"], "mode"),
     (["--set", "no_equals_sign"], "KEY=VALUE"),
     (["--seed", "-1"], "--seed"),
 ])
 def test_mission_bad_input_one_line_exit_2(capsys, args, named):
+    """In process; ``python -m guidance`` as a process (exit code 2, one line, no traceback)
+    is tests/test_sitl_mission.py's."""
     rc = main(["mission", *args])
     line = _one_line(capsys.readouterr().err)
     assert rc == 2
@@ -125,14 +126,6 @@ def test_sitl_with_a_missing_autopilot_build_says_where_to_get_one(tmp_path, cap
                  "--report", str(tmp_path / "r")]) == 2
     assert "px4_sitl_default" in _one_line(capsys.readouterr().err)
     assert not (tmp_path / "r").exists()                   # nothing made before the check
-
-
-@pytest.mark.unit
-def test_console_process_exit_code_and_no_traceback():
-    proc = subprocess.run([sys.executable, "-m", "guidance", "mission", "--set",
-                           "uav.max_bank_deg=abc"], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2
-    assert "uav.max_bank_deg" in _one_line(proc.stderr)
 
 
 # --------------------------------------------------------------------------- configs
