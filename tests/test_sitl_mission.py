@@ -1,11 +1,15 @@
-"""Scripted missions over loopback: ``guidance sitl`` end to end.
+"""Scripted missions: ``guidance sitl`` end to end, and the same mission in process.
 
-Each mission is bounded in vehicle time (``scenario.duration_s``) and by ``fly``'s wall-clock
-backstop (``SitlTimeout``). Expected figures, stated here and checked below (seeds fixed):
-one target, 120 s, ratio 1:5: every target seen, mean error under 20 m, seen in at least 40 % of
-frames, energy within 6 % of ``run_mission`` with the same seed, physics step (0.02 s) and camera
-rate; two targets: both seen, mean error under 40 m, each in at least 15 % of frames, energy
-within 6 %. (One SITL run differs from ``run_mission`` and from another SITL run of the same
+The two-target mission and the commands are processes over loopback UDP, bounded in vehicle
+time (``scenario.duration_s``) and by ``fly``'s wall-clock backstop (``SitlTimeout``); the
+one-target mission runs the same sim server and daemon in this process on a loopback net and a
+fake clock (``tests/loopback_sitl.py``), the same run on any machine. Expected figures, stated
+here and checked below (seeds fixed): one target, 120 s, ratio 1:5: every target seen, mean
+error under 20 m, seen in at least 40 % of frames, energy within 6 % of ``run_mission`` with
+the same seed, physics step (0.02 s) and camera rate, and the energy spent turning (above
+straight-and-level flight at the speeds flown, 8-12 % of the whole) within 10 %; two targets:
+both seen, mean error under 40 m, each in at least 15 % of frames, energy within 6 %, turning
+within 25 %. (One SITL run differs from ``run_mission`` and from another SITL run of the same
 seed by message timing, and the planner amplifies tiny differences; tests/test_sitl_agreement.py
 compares means over seeds.)
 """
@@ -17,11 +21,13 @@ import subprocess
 import sys
 
 import pytest
-from sitl_support import env, read_tlog
+from loopback_sitl import LoopbackSitl
+from sitl_support import env, read_tlog, turning_energy_wh
 
+from guidance import sitl
 from guidance.config import with_overrides
 from guidance.mission import run_mission
-from guidance.sitl import default_config, fly, plot
+from guidance.sitl import default_config, fly, plot, summarise
 
 pytestmark = pytest.mark.scenario
 
@@ -38,7 +44,21 @@ def _cfg(n_targets: int):
 
 
 def _reference(cfg, seed):
-    return run_mission(with_overrides(cfg, {"sim.physics_dt_s": 0.02}), seed)
+    return run_mission(with_overrides(cfg, {"sim.physics_dt_s": 0.02}), seed, record=True)
+
+
+def _turning_wh(energy_wh: float, speeds_m_s, cfg) -> float:
+    return turning_energy_wh(energy_wh, speeds_m_s, cfg.planner.step_s)
+
+
+def _check_energy(s: dict, sim: dict, ref, cfg, turn_rel: float) -> None:
+    """Energy within 6 % of run_mission's, and the part spent turning within ``turn_rel`` (6 %
+    of the whole would let straight-and-level flight through: turning is 8-12 % of it)."""
+    assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
+    turn_ref = _turning_wh(ref.energy_wh, ref.history["uav"][:, 2], cfg)
+    assert turn_ref > 0.05 * ref.energy_wh
+    turn = _turning_wh(s["energy_wh"], [x["uav"][2] for x in sim["steps"]], cfg)
+    assert turn == pytest.approx(turn_ref, rel=turn_rel)
 
 
 def _common_checks(s: dict, cfg) -> None:
@@ -53,13 +73,16 @@ def _common_checks(s: dict, cfg) -> None:
     assert sum(s["link_bad"].values()) == 0 and not s["rejected_fields"]
 
 
-def test_one_target_mission(tmp_path):
+def test_one_target_mission_in_process():
     cfg = _cfg(1)
-    s = fly(cfg, 1, SPEEDUP, tmp_path)
+    with LoopbackSitl(cfg, 1, speedup=SPEEDUP) as rig:
+        rig.fly()
+    sim = rig.sim_record()
+    s = summarise(sim, rig.daemon_record(), SPEEDUP, cfg.scenario.altitude_m)
     ref = _reference(cfg, 1)
     _common_checks(s, cfg)
     assert s["all_observed"] and s["error_m_mean"] < 20.0 and s["observed_pct"][0] >= 40.0
-    assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
+    _check_energy(s, sim, ref, cfg, turn_rel=0.1)
 
 
 def test_two_target_mission_and_its_report(tmp_path):
@@ -69,7 +92,7 @@ def test_two_target_mission_and_its_report(tmp_path):
     _common_checks(s, cfg)
     assert s["all_observed"] and s["error_m_mean"] < 40.0
     assert min(s["observed_pct"]) >= 15.0
-    assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
+    _check_energy(s, json.loads((tmp_path / "sim.json").read_text()), ref, cfg, turn_rel=0.25)
     # the report: summary, plot, a tlog with both directions in it
     assert json.loads((tmp_path / "summary.json").read_text())["plans"] == s["plans"]
     png = plot(tmp_path)
@@ -79,13 +102,17 @@ def test_two_target_mission_and_its_report(tmp_path):
             "BATTERY_STATUS", "COMMAND_ACK", "COMMAND_LONG"} <= types
 
 
-def test_guidance_sitl_command_json_and_pymavlink_reads_the_tlog(tmp_path):
+def test_guidance_sitl_command_json_and_pymavlink_reads_the_tlog(tmp_path, capsys,
+                                                                 monkeypatch):
+    """``guidance.sitl.main`` here, its sim and daemon as processes (``python -m guidance``
+    as a process is the next test's)."""
+    monkeypatch.setenv("MAVLINK20", "1")                 # main sets it; keep it to this test
     report = tmp_path / "report"
-    res = subprocess.run([sys.executable, "-m", "guidance.sitl", "--duration", "24",
-                          "--speedup", "40", "--seed", "3", "--report", str(report), "--json"],
-                         capture_output=True, text=True, timeout=120, env=env(), cwd=tmp_path)
-    assert res.returncode == 0, res.stderr[-2000:]
-    out = json.loads(res.stdout.strip().splitlines()[-1])
+    code = sitl.main(["--duration", "24", "--speedup", "40", "--seed", "3", "--report",
+                      str(report), "--json"])
+    res = capsys.readouterr()
+    assert code == 0, res.err[-2000:]
+    out = json.loads(res.out.strip().splitlines()[-1])
     assert set(SPEC_KEYS) <= set(out)
     assert out["duration_s"] == 24.0 and out["speedup"] == 40.0 and out["plans"] == 6
     assert isinstance(out["observed_pct"], list) and len(out["observed_pct"]) == 1
@@ -105,14 +132,15 @@ def test_guidance_sitl_command_json_and_pymavlink_reads_the_tlog(tmp_path):
     (["--seed", "x"], "--seed"),
     (["--scenario", "{cfg}"], "planner.horizon"),
 ])
-def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle):
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle, capsys, monkeypatch):
+    monkeypatch.setenv("MAVLINK20", "1")                 # main sets it; keep it to this test
+    monkeypatch.chdir(tmp_path)
     bad = tmp_path / "bad.yaml"
     bad.write_text("planner:\n  horizon: 6\n")
     args = [a.format(cfg=bad) for a in args]
-    res = subprocess.run([sys.executable, "-m", "guidance.sitl", *args], capture_output=True,
-                         text=True, timeout=60, env=env(), cwd=tmp_path)
-    assert res.returncode == 2
-    assert len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr
+    assert sitl.main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and needle in err
 
 
 def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path):
