@@ -91,6 +91,7 @@ class LoopbackSitl:
         self.each_wait: list = []                    # fn(rig), every time the sim waits
         self._actions: list = []                     # (t_s, fn) at a vehicle time
         self._n_events = 0
+        self._next_poll_s = 0.0
         self._tap = _Tap(self)
         self._levels = {}
         for name in ("guidance", "sim-vehicle"):
@@ -166,9 +167,9 @@ class LoopbackSitl:
         not yet started)."""
         end = self.wall.t_s + wall_s
         while self.wall.t_s < end - 1e-9:
-            self._step_daemon()
+            self._step_daemon(woken=True)
             self.wall.t_s = min(end, self.wall.t_s + POLL_S)
-        self._step_daemon()
+        self._step_daemon(woken=True)
 
     def pause(self, wall_s: float):
         """An action: the vehicle stops for ``wall_s`` of wall time (SIGSTOP and SIGCONT)."""
@@ -226,10 +227,13 @@ class LoopbackSitl:
                 return
             self.wall.t_s += POLL_S
 
-    def _step_daemon(self) -> None:
+    def _step_daemon(self, woken: bool = False) -> None:
+        """The daemon's loop once: as ``Daemon.run`` wakes when something arrives or its
+        ``POLL_S`` deadline passes (always when ``woken``)."""
         d, link = self.daemon, self.daemon_link
-        if d is None:
+        if d is None or not (woken or link.waiting or self.wall.t_s >= self._next_poll_s):
             return
+        self._next_poll_s = self.wall.t_s + POLL_S
         while True:
             d.step(self.wall())
             for e in d.events[self._n_events:]:
