@@ -24,7 +24,7 @@ import pytest
 from loopback_sitl import LoopbackSitl
 from sitl_support import env, read_tlog, turning_energy_wh
 
-from guidance import sitl
+from guidance import cli, sitl
 from guidance.config import with_overrides
 from guidance.mission import run_mission
 from guidance.sitl import default_config, fly, plot, summarise
@@ -143,8 +143,10 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, needle, capsys, monkey
     assert len(err.strip().splitlines()) == 1 and needle in err
 
 
-def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path):
-    """``guidance sitl`` and ``guidance --mavlink URL ...`` go through ``guidance.cli``."""
+def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path, capsys, monkeypatch):
+    """``guidance sitl`` and ``guidance --mavlink URL ...`` go through ``guidance.cli``: the
+    console process for a mission and for a refusal (exit 2, one line), ``guidance.cli.main``
+    here for the other refusals (each process costs an interpreter's start)."""
     report = tmp_path / "r"
     res = subprocess.run([sys.executable, "-m", "guidance", "sitl", "--duration", "12",
                           "--speedup", "40", "--report", str(report), "--json"],
@@ -152,11 +154,14 @@ def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert set(SPEC_KEYS) <= set(out) and out["plans"] == 3 and out["speedup"] == 40.0
+    res = subprocess.run([sys.executable, "-m", "guidance", "--mavlink", "udp:127.0.0.1:9",
+                          "--cue", str(tmp_path / "none")], capture_output=True, text=True,
+                         timeout=60, env=env(), cwd=tmp_path)
+    assert res.returncode == 2 and "cannot read" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+    monkeypatch.setenv("MAVLINK20", "1")                 # main sets it; keep it to this test
     for args, needle in ((["sitl", "--speedup", "-1"], "--speedup"),
-                         (["--mavlink", "udp:127.0.0.1:9", "--autopilot", "apm"], "--autopilot"),
-                         (["--mavlink", "udp:127.0.0.1:9", "--cue", str(tmp_path / "none")],
-                          "cannot read")):
-        res = subprocess.run([sys.executable, "-m", "guidance", *args], capture_output=True,
-                             text=True, timeout=60, env=env(), cwd=tmp_path)
-        assert res.returncode == 2 and needle in res.stderr
-        assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+                         (["--mavlink", "udp:127.0.0.1:9", "--autopilot", "apm"], "--autopilot")):
+        assert cli.main(args) == 2
+        err = capsys.readouterr().err
+        assert needle in err and len(err.strip().splitlines()) == 1, err
