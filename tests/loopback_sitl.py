@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 from bridge import codec
 from bridge.loopback import Faults, LoopbackLink, LoopbackNet
+from guidance.config import Config
 from guidance.daemon import Daemon, DaemonSettings
 from sim_vehicle.server import SimServer, SimSettings
 from sim_vehicle.vehicle import SimWorld
@@ -62,7 +63,7 @@ class _Tap(logging.Handler):
 class LoopbackSitl:
     """One mission in process. ``to_daemon`` / ``to_vehicle``: faults on the wire into each."""
 
-    cfg: object
+    cfg: Config
     seed: int = 0
     speedup: float = 20.0
     to_daemon: Faults = field(default_factory=Faults)
