@@ -128,3 +128,11 @@ PX4 = AutopilotProfile(
     speed_height="daemon", speed_command=None, altitude_command=False,
     prestream_s=1.0, stream_outside_mode=True)
 PROFILES = {p.name: p for p in (ARDUPILOT, PX4)}
+CONTROL_MODE_NAME = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+
+# What the daemon asks every vehicle for: streams (Hz, MAV_CMD_SET_MESSAGE_INTERVAL) and
+# messages once (MAV_CMD_REQUEST_MESSAGE)
+TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
+                      "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
+                      "SYSTEM_TIME": 1.0}
+ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")

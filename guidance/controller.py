@@ -55,11 +55,8 @@ class GuidanceController:
     """Tracker + planner + the replanning schedule, on vehicle seconds."""
 
     def __init__(self, cfg: Config, prior: Prior):
-        if prior.n_targets != cfg.scenario.n_targets:
-            raise CueError(f"the cue has {prior.n_targets} target(s), the configuration "
-                           f"scenario.n_targets = {cfg.scenario.n_targets}")
         self.cfg = cfg
-        self.prior = prior
+        self.set_prior(prior)
         pl = cfg.planner
         self.step_s = pl.step_s
         self.replan_s = pl.replan_period_s
@@ -69,6 +66,14 @@ class GuidanceController:
         self.restarts = 0
         self.tracker: Tracker | None = None
         self.t0_s: float | None = None
+        self.plan: PlanStamp | None = None
+
+    def set_prior(self, prior: Prior) -> None:
+        """The belief the next ``start`` begins from (the cue)."""
+        if prior.n_targets != self.cfg.scenario.n_targets:
+            raise CueError(f"the cue has {prior.n_targets} target(s), the configuration "
+                           f"scenario.n_targets = {self.cfg.scenario.n_targets}")
+        self.prior = prior
 
     # ---- life cycle ---------------------------------------------------------------------
     def start(self, t0_s: float, boot_zero_s: float = 0.0) -> None:

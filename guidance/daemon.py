@@ -55,10 +55,6 @@ from guidance.vehicle_state import VehicleState
 
 log = logging.getLogger("guidance")
 
-TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
-                      "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
-                      "SYSTEM_TIME": 1.0}
-ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")      # asked for with REQUEST_MESSAGE
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
 MAX_BATCH = 64               # messages handled between two services of the schedule
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
@@ -69,7 +65,7 @@ class Daemon:
     """The loop around one link, one controller and one vehicle."""
 
     def __init__(self, link, cfg, prior, settings: DaemonSettings | None = None,
-                 wall_clock=time.monotonic, camera_link=None):
+                 wall_clock=time.monotonic, camera_link=None, hold: bool = False):
         self.link = link
         self.camera_link = camera_link
         self.cfg = cfg
@@ -78,9 +74,7 @@ class Daemon:
         self.wall = wall_clock
         self.clock = VehicleClock()
         self.ctl = GuidanceController(cfg, prior)
-        self.handover = Handover("GUIDED" if p.name == "ardupilot" else "OFFBOARD",
-                                 set_mode=st.set_mode, prestream_s=p.prestream_s,
-                                 stream_outside_mode=p.stream_outside_mode)
+        self.handover = Handover.for_profile(p, set_mode=st.set_mode)
         self.speed_height = SpeedHeightController() if p.speed_height == "daemon" else None
         o = cfg.origin
         self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m))
@@ -99,6 +93,7 @@ class Daemon:
         self._next_status_s: float | None = None
         self._next_flight_s = 0.0
         self._stop = False
+        self.hold = hold                  # no mission until ``release`` (the cue is coming)
         self.samples: list = []
         self.ledger = PlanLedger(cfg.daemon.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
@@ -111,6 +106,11 @@ class Daemon:
     # ---- the loop -----------------------------------------------------------------------
     def stop(self) -> None:
         self._stop = True
+
+    def release(self, prior) -> None:
+        """The cue came: the mission starts from it at the next position."""
+        self.ctl.set_prior(prior)
+        self.hold = False
 
     def warm_up(self) -> None:
         """Throw-away tracker steps and a plan, so the first real ones are not slowed; then
@@ -203,7 +203,7 @@ class Daemon:
             self._on_frame_part(value, self._timeline(value.time_boot_s))
         elif mtype == "DETECTION":
             self._on_frame_part(value)
-        if not self.ctl.started and v.latest is not None:
+        if not self.ctl.started and not self.hold and v.latest is not None:
             self._start_mission(v.latest.t_s)
         for note in v.notes:
             log.warning(note) if "no LOCAL_POSITION_NED" in note else log.info(note)
@@ -299,11 +299,10 @@ class Daemon:
 
     def _service(self) -> None:
         wall = self.wall()
-        st = self.settings
         if self.silence.went_silent(wall):
             self.counters.stale_events += 1
             log.info("t=%.2f s: no telemetry for %.1f s: stopped commanding",
-                     self.clock.now_s, st.stale_after_s)
+                     self.clock.now_s, self.silence.after_s)
             self._event(self.clock.now_s, "telemetry lost")
         if self.silence.fresh and self.ctl.started:
             now = self.clock.now_s
@@ -315,10 +314,11 @@ class Daemon:
             self._sample(now)
             self._maybe_plan(now)
             self._command(now)
-            self._modes_and_rates(now)
             self._finish_latencies()
             if now >= self._next_status_s:
                 self._status(now)
+        if self.silence.fresh:                 # streams asked for before the mission, too
+            self._modes_and_rates(self.clock.now_s)
         self._heartbeat(wall)
 
     def _frame_wait_over(self, t_s: float, now: float) -> bool:
@@ -446,9 +446,9 @@ class Daemon:
         if st.request_rates and not self._rates_asked:
             self._rates_asked = True
             ids = (st.target_system, st.target_component)
-            for name, hz in TELEMETRY_RATES_HZ.items():
+            for name, hz in profiles.TELEMETRY_RATES_HZ.items():
                 self._send_long(codec.encode_set_message_interval(*ids, codec.MSG_ID[name], hz))
-            for name in ONE_SHOT:
+            for name in profiles.ONE_SHOT:
                 self._send_long(codec.encode_request_message(*ids, codec.MSG_ID[name]))
         streamed = 0.0 if self._stream_since_s is None else now - self._stream_since_s
         if self.ctl.plan is not None and self.handover.ask_now(now, streamed):

@@ -14,14 +14,11 @@ import signal
 import sys
 import time
 
-import numpy as np
-
 from bridge import codec
 from bridge.signing import Signing, SigningKeyError
 from guidance import argtypes
 from guidance.argtypes import EXIT_BAD_INPUT
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
-from guidance.controller import GuidanceController
 from guidance.cue import CueError, Prior
 from guidance.daemon import Daemon
 from guidance.daemon_settings import DaemonSettings
@@ -85,14 +82,16 @@ def configuration(args) -> Config:
     return cfg
 
 
-def _wait_for_file(path: str, limit_s: float) -> bool:
-    """True once ``path`` exists (polled every 20 ms of wall time), False after ``limit_s``."""
+def _wait_for_cue(daemon: Daemon, path: str, limit_s: float) -> bool:
+    """Fly nothing, but keep the links read (the clock and the vehicle's state current, no
+    telemetry queued) until ``path`` exists; then the mission starts from it at the next
+    position. False after ``limit_s`` of wall time without it."""
     give_up = time.monotonic() + limit_s
     log.info("waiting up to %g s for the cue %s", limit_s, path)
-    while not os.path.exists(path):
-        if time.monotonic() > give_up:
-            return False
-        time.sleep(0.02)
+    daemon.run(until=lambda: os.path.exists(path) or time.monotonic() > give_up)
+    if not os.path.exists(path):
+        return False
+    daemon.release(Prior.from_file(path))
     return True
 
 
@@ -111,20 +110,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = configuration(args)
         signing = Signing.from_file(args.signing_key) if args.signing_key else None
-        if args.wait_cue is not None:
-            # warm the compiled kernels first, so the mission starts the moment the cue lands
-            GuidanceController(cfg, Prior.diffuse(cfg)).warm_up(
-                np.array([0.0, 0.0, cfg.uav.initial_speed_m_s, 0.0]))
-            if not _wait_for_file(args.cue, args.wait_cue):
-                print(f"guidance: no cue at {args.cue} after {args.wait_cue:g} s",
-                      file=sys.stderr)
-                return EXIT_BAD_INPUT
-        prior = Prior.from_file(args.cue) if args.cue else Prior.diffuse(cfg)
+        # with --wait-cue the cue comes once the daemon listens (the camera places the targets
+        # when it is ready): until then a diffuse prior and no mission
+        waiting = args.wait_cue is not None
+        prior = Prior.from_file(args.cue) if args.cue and not waiting else Prior.diffuse(cfg)
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
                                   set_mode=not args.no_set_mode,
                                   bank_slew_deg_s=args.bank_slew,
                                   bank_lead_s=args.bank_lead)
-        daemon = Daemon(None, cfg, prior, settings)
+        daemon = Daemon(None, cfg, prior, settings, hold=waiting)
         # warmed up before the links open: an autopilot's telemetry queued behind a slow
         # start (its serial port drains at its baud rate) would stay seconds late for good
         daemon.warm_up()
@@ -148,7 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, lambda signum, frame: daemon.stop())
     code = 0
     try:
-        daemon.run()
+        if waiting and not _wait_for_cue(daemon, args.cue, args.wait_cue):
+            print(f"guidance: no cue at {args.cue} after {args.wait_cue:g} s", file=sys.stderr)
+            code = EXIT_BAD_INPUT
+        else:
+            daemon.run()
+    except CueError as e:
+        print(f"guidance: {e}", file=sys.stderr)
+        code = EXIT_BAD_INPUT
     except KeyboardInterrupt:
         code = 130
     finally:

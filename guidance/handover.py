@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from bridge.profiles import CONTROL_MODE_NAME, AutopilotProfile
+
 WAITING, ASKING, IN_CONTROL, PILOT = "waiting", "asking", "in_control", "pilot"
 
 
@@ -45,6 +47,13 @@ class Handover:
     exits: int = 0                     # times it left it
     _next_ask_s: float = 0.0
     _backoff_s: float = field(default=0.0, repr=False)
+
+    @classmethod
+    def for_profile(cls, profile: AutopilotProfile, set_mode: bool = True) -> Handover:
+        """The handover an autopilot profile (``bridge.profiles``) asks for."""
+        return cls(CONTROL_MODE_NAME[profile.name], set_mode=set_mode,
+                   prestream_s=profile.prestream_s,
+                   stream_outside_mode=profile.stream_outside_mode)
 
     @property
     def commanding(self) -> bool:

@@ -14,6 +14,7 @@ from bridge import codec, detections, fields
 from bridge.dialect import fovtrack
 from bridge.link import LinkCounters
 from guidance.config import config_from_dict
+from guidance.cue import CueError
 from guidance.daemon import Daemon, DaemonSettings
 from sim_vehicle.vehicle import SimWorld
 
@@ -305,3 +306,23 @@ def test_plan_deadline_flag_sets_the_config_key(tmp_path):
         .daemon.plan_deadline_s == 0.8
     assert configuration(parse(["--mavlink", "udp:x", "--config", str(path),
                                 "--plan-deadline", "1.5"])).daemon.plan_deadline_s == 1.5
+
+
+def test_held_for_the_cue_it_reads_the_vehicle_and_flies_nothing_then_starts_at_release():
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
+    link, wall = FakeLink(), Clock()
+    world_prior = SimWorld(cfg, 0).prior()
+    d = Daemon(link, cfg, world_prior, DaemonSettings(), wall_clock=wall, hold=True)
+    v = ScriptedVehicle(cfg, d, link, wall, codec.ARDUPLANE_MODE_GUIDED)
+    v.fly(5.0)                                   # the cue has not come: listen, fly nothing
+    assert not d.ctl.started and not d.plans and not link.of_type("SET_ATTITUDE_TARGET")
+    assert not link.commands(codec.MAV_CMD_DO_SET_MODE)
+    assert d.vehicle.latest is not None and d.clock.now_s == pytest.approx(5.0, abs=0.1)
+    assert len(link.of_type("HEARTBEAT")) >= 5                    # still heard as a peer
+    assert link.commands(codec.MAV_CMD_SET_MESSAGE_INTERVAL)      # streams asked for at once
+    d.release(world_prior)
+    v.fly(4.5)
+    assert d.ctl.started and d.plans and d.plans[0]["t_s"] == pytest.approx(5.0, abs=0.1)
+    assert link.of_type("SET_ATTITUDE_TARGET")
+    with pytest.raises(CueError, match="target"):                 # a cue of the wrong size
+        d.release(SimWorld(config_from_dict({"scenario": {"n_targets": 2}}), 0).prior())
