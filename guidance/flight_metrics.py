@@ -1,13 +1,15 @@
-"""How a MAVLink mission flew and tracked: the keys of ``guidance sitl``'s summary, pure.
+"""How a mission tracked and flew: the per-run metrics of ``guidance mission``, the
+experiments and ``guidance sitl``, pure. The one place they are computed.
 
-``tracking_metrics``: the tracking keys from the truth (the sim's or the camera's record:
-``steps`` every planning step with the targets, ``frames`` with the targets detected) and the
-daemon's estimates (its ``samples``, matched by vehicle boot time). ``flight_metrics``:
-
-from the daemon's flight samples (``Daemon.flight``: every 0.5 s of vehicle time while it
-streams setpoints, the commanded bank and airspeed beside the measured roll, airspeed,
-height above home and battery), over the mission window that starts at the handover (the
-first sample in the control mode):
+``run_metrics``: the SPEC's tracking metrics ("Metrics per run") from arrays, what
+``guidance.mission.run_mission`` (and with it every experiment row) reports.
+``tracking_metrics``: the same keys for a MAVLink mission, from the truth (the sim's or the
+camera's record: ``steps`` every planning step with the targets, ``frames`` with the targets
+detected) and the daemon's estimates (its ``samples``, matched by vehicle boot time).
+``flight_metrics``: from the daemon's flight samples (``Daemon.flight``: every 0.5 s of
+vehicle time while it streams setpoints, the commanded bank and airspeed beside the measured
+roll, airspeed, height above home and battery), over the mission window that starts at the
+handover (the first sample in the control mode):
 
 - ``altitude_dev_m_max``: the largest |height - mission altitude| from handover + ``settle_s``
   (20 s) on;
@@ -29,20 +31,48 @@ import math
 
 import numpy as np
 
-from guidance.mission import LOST_WINDOW_S
 from guidance.models.fuel import FuelTable
 
+LOST_WINDOW_S = 100.0        # SPEC: lost at the end = unobserved through the last 100 s
 SETTLE_S = 20.0
 CRASH_HEIGHT_M = 5.0
 SETTLED_S = 1.0
 
 
+def run_metrics(errors_m: np.ndarray, detected: np.ndarray, frame_t_s: np.ndarray,
+                end_s: float) -> dict:
+    """The SPEC's tracking metrics of one run.
+
+    ``errors_m`` (n_samples, n_t): the distance between each target's true and estimated
+    position at each sample instant; ``detected`` (n_frames, n_t) bool: which targets each
+    camera frame saw, at the times ``frame_t_s`` (n_frames,), increasing; ``end_s``: the end
+    of the run. ``error_m_per_target`` is the time-average of the errors, ``error_m_mean``
+    its mean over targets; ``observed_pct`` the percent of frames that saw each target
+    (100 count / n_frames); ``all_observed``: every target seen at least once;
+    ``lost_at_end``: some target unseen after ``end_s - LOST_WINDOW_S``.
+    """
+    n_t = detected.shape[1]
+    errors_m = np.asarray(errors_m, dtype=float).reshape(-1, n_t)
+    per_target = errors_m.mean(axis=0) if len(errors_m) else np.full(n_t, np.nan)
+    counts = detected.sum(axis=0)                                  # (n_t,) frames that saw it
+    n_frames = len(detected)
+    seen_t = np.where(detected, np.asarray(frame_t_s, dtype=float)[:, None], -np.inf)
+    last_seen_s = seen_t.max(axis=0) if n_frames else np.full(n_t, -np.inf)
+    return {
+        "error_m_mean": float(per_target.mean()),
+        "error_m_per_target": [float(e) for e in per_target],
+        "observed_pct": [float(100.0 * c / n_frames) for c in counts] if n_frames
+        else [0.0] * n_t,
+        "all_observed": bool(np.all(counts > 0)),
+        "lost_at_end": bool(np.any(last_seen_s < end_s - LOST_WINDOW_S)),
+    }
+
+
 def tracking_metrics(truth: dict, daemon: dict,
                      window_s: tuple[float, float] | None = None) -> dict:
-    """Error, observation and loss keys: ``error_m_mean`` (the time-average distance between
-    true and estimated positions, averaged over targets), ``observed_pct`` per target,
-    ``all_observed``, ``lost_at_end`` (some target unseen through the last 100 s); over the
-    whole record, or the vehicle boot times ``window_s`` = (start, end)."""
+    """``run_metrics``' keys for a MAVLink mission, and ``n_targets``, ``error_samples`` and
+    ``frames``: the errors of the daemon's samples against the truth at their times, over the
+    whole record or the vehicle boot times ``window_s`` = (start, end)."""
     s = truth["summary"]
     n = len(s["detections"])
     lo, hi = window_s if window_s is not None else (-np.inf, np.inf)
@@ -63,20 +93,15 @@ def tracking_metrics(truth: dict, daemon: dict,
             w = (t - st_t[i - 1]) / (st_t[i] - st_t[i - 1])
             xy = st_xy[i - 1] + w * (st_xy[i] - st_xy[i - 1])
         errs.append(np.hypot(*(np.array(smp["means"]) - xy).T))
-    per_target = np.mean(errs, axis=0) if errs else np.full(n, np.nan)
     frames = [f for f in truth["frames"] if lo <= f["t_s"] <= hi]
     seen = np.array([f["detected"] for f in frames], dtype=bool).reshape(-1, n)
-    last_seen = np.full(n, -np.inf)
-    for f in frames:
-        last_seen[np.array(f["detected"], dtype=bool)] = f["t_s"]
-    end = min(hi, s["t_s"])
+    frame_t = np.array([f["t_s"] for f in frames], dtype=float)
+    m = run_metrics(np.array(errs).reshape(-1, n), seen, frame_t, min(hi, s["t_s"]))
     return {
-        "error_m_mean": float(np.mean(per_target)),
-        "observed_pct": (100.0 * seen.mean(axis=0)).tolist() if len(frames) else [0.0] * n,
-        "n_targets": n, "error_m_per_target": [float(e) for e in per_target],
-        "error_samples": len(errs), "all_observed": bool(seen.any(axis=0).all()),
-        "lost_at_end": bool(np.any(last_seen < end - LOST_WINDOW_S)),
-        "frames": len(frames),
+        "error_m_mean": m["error_m_mean"], "observed_pct": m["observed_pct"],
+        "n_targets": n, "error_m_per_target": m["error_m_per_target"],
+        "error_samples": len(errs), "all_observed": m["all_observed"],
+        "lost_at_end": m["lost_at_end"], "frames": len(frames),
     }
 
 

@@ -1,11 +1,12 @@
 """The in-process closed loop: world, camera, tracker and planner, without MAVLink.
 
 ``run_mission(cfg, seed)`` flies one of the paper's runs and returns its metrics (SPEC,
-"Metrics per run"). Time is kept in whole physics ticks so that the camera, the planner and
-the metrics fall on exact multiples of ``sim.physics_dt_s``. At every planning step the order
-is: camera frame (taken with the bank held over the step that just ended), tracker step,
-error sample, and every ``replan_period_s`` a new plan from the tracks predicted to now;
-then the plan's control for the current step is applied until the next tick.
+"Metrics per run", computed by ``guidance.flight_metrics.run_metrics``). Time is kept in whole
+physics ticks so that the camera, the planner and the metrics fall on exact multiples of
+``sim.physics_dt_s``. At every planning step the order is: camera frame (taken with the bank
+held over the step that just ended), tracker step, error sample, and every
+``replan_period_s`` a new plan from the tracks predicted to now; then the plan's control for
+the current step is applied until the next tick.
 """
 
 from __future__ import annotations
@@ -16,12 +17,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from guidance.config import Config, frames_per_step, whole_ticks
+from guidance.flight_metrics import run_metrics
 from guidance.models.fuel import FuelTable
 from guidance.planner import Belief, make_planner, shift_plan
 from guidance.tracker import Tracker
 from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
-
-LOST_WINDOW_S = 100.0
 
 
 @dataclass
@@ -65,9 +65,7 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
     replan_steps = replan_ticks // step_ticks
 
     n_t = len(targets)
-    frames = 0
-    detections = np.zeros(n_t, dtype=int)
-    last_seen_s = np.full(n_t, -np.inf)
+    detected_log, frame_t = [], []
     errors = []
     energy_j = 0.0
     plan_s = []
@@ -80,9 +78,8 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
         if i % frame_ticks == 0:
             frame, detected = camera.observe(uav, targets, t, rng)
             tracker.step(t, frame)
-            frames += 1
-            detections += detected
-            last_seen_s[detected] = t
+            detected_log.append(detected)
+            frame_t.append(t)
             if record:
                 hist["detected"].append(detected.copy())
                 hist["footprint"].append(frame.footprint_ne_m)
@@ -110,20 +107,15 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
         uav = step_uav(uav, accel, bank, dt, cfg)
         targets = step_targets(targets, dt)
 
-    err = np.array(errors)                               # (n_samples, n_t)
-    per_target = err.mean(axis=0)
-    end_s = n_ticks * dt
+    tracking = run_metrics(np.array(errors), np.array(detected_log, dtype=bool).reshape(-1, n_t),
+                           np.array(frame_t), n_ticks * dt)
     plan_ms = np.array(plan_s) * 1e3
     if record:
         hist = {k: (np.array(v) if k != "beliefs" and v else v) for k, v in hist.items()}
     return MissionResult(
         seed=seed,
         energy_wh=energy_j / 3600.0,
-        error_m_mean=float(per_target.mean()),
-        error_m_per_target=[float(e) for e in per_target],
-        observed_pct=[float(100.0 * d / frames) for d in detections],
-        all_observed=bool(np.all(detections > 0)),
-        lost_at_end=bool(np.any(last_seen_s < end_s - LOST_WINDOW_S)),
+        **tracking,
         plans=len(plan_s),
         plan_ms_mean=float(plan_ms.mean()),
         plan_ms_median=float(np.median(plan_ms)),
