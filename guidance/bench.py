@@ -1,11 +1,12 @@
 """``guidance bench planner``: our NBO planner against the SLSQP baseline, side by side.
 
 The corpus is a fixed, seeded set of belief states taken at plan time from short in-process
-runs (``run_mission(cfg, seed, record_beliefs=True)``) over both modes, one and two targets,
-the paper's three altitudes and three burn ratios, each with the previous plan advanced to now
-(the warm start the planner gets in flight) and a reference optimum found offline with a large
-differential-evolution budget. It is stored in ``guidance/data/bench_corpus.json`` and rebuilt
-with ``guidance bench planner --rebuild-corpus`` (``build_corpus``, ``save_corpus``).
+runs (``run_mission`` with an observer that keeps every plan's belief and warm start) over
+both modes, one and two targets, the paper's three altitudes and three burn ratios, each with
+the previous plan advanced to now (the warm start the planner gets in flight) and a reference
+optimum found offline with a large differential-evolution budget. It is stored in
+``guidance/data/bench_corpus.json`` and rebuilt with ``guidance bench planner
+--rebuild-corpus`` (``build_corpus``, ``save_corpus``).
 
 At bench time (``run_bench``) the stored reference controls are evaluated again with this
 machine's cost (``Problem.cost``) and that value is the reference cost of every ratio, so a
@@ -160,15 +161,16 @@ def collect_states(n_states_min: int = 200) -> list[dict]:
     states = []
     for label, cfg in grid:
         seed = config_seed(label)
-        beliefs = run_mission(cfg, seed, record_beliefs=True).history["beliefs"]
-        n_plans = len(beliefs)
+        plans = []
+        run_mission(cfg, seed, observer=plans.append)
+        n_plans = len(plans)
         if per_config > n_plans:
             raise ValueError(f"n_states_min: at most {n_plans * len(grid)} with runs of "
                              f"{DURATION_S:g} s, got {n_states_min}")
         # evenly spread over the run, clear of both ends: (j + 1/2) n_plans / per_config
         picks = [int((j + 0.5) * n_plans / per_config) for j in range(per_config)]
         for p in picks:
-            belief, warm = beliefs[p]
+            belief, warm = plans[p].belief, plans[p].warm_start
             seen = means_in_view(cfg, belief)
             states.append({
                 "id": f"{label}#p{p:02d}",

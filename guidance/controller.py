@@ -1,12 +1,13 @@
 """The guidance controller: tracker and planner on vehicle time, no I/O (the daemon's core).
 
 ``GuidanceController`` is what ``guidance.daemon`` steps between receiving and sending; it never
-reads a clock, a socket or a global random state, so it can also be driven in lockstep with the
-sim's world (tests/test_daemon_core.py checks that this reproduces ``run_mission`` exactly).
-The schedule is ``run_mission``'s, on vehicle seconds from the mission epoch ``t0``:
+reads a clock, a socket or a global random state, so it is also what ``run_mission`` drives in
+lockstep with the sim's world (``guidance.mission``): one schedule for the daemon, the
+in-process runs and the experiments. On vehicle seconds from the mission epoch ``t0``:
 
 - camera frames go to the tracker as they arrive (``add_frame``);
-- an estimate is sampled every planning step ``T`` (``t0 + k T``), after that instant's frame;
+- an estimate is sampled every planning step ``T`` (``t0 + k T``, ``next_sample_s``), after
+  that instant's frame;
 - a plan is made every ``replan_period_s`` (``t0 + 4 k`` by default), after that instant's
   frame, from the UAV state at that instant and the tracks predicted to it; its control ``k``
   applies over ``[t_plan + k T, t_plan + (k + 1) T)`` (``control_at``), so a plan that arrives
@@ -48,6 +49,8 @@ class PlanStamp:
     frames_per_step: int
     result: PlanResult
     speed_m_s: float = 0.0        # the UAV's speed at t_s, where the plan's speeds start
+    belief: Belief | None = None  # what the planner was given: UAV state and tracks at t_s
+    warm_start: np.ndarray | None = None     # (H, 2), the previous plan advanced to t_s
 
 
 class GuidanceController:
@@ -153,6 +156,12 @@ class GuidanceController:
         """Track means (n, 4) and covariances (n, 4, 4) predicted to ``t_s``."""
         return self.tracker.predicted(t_s)
 
+    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The estimate of the sample instant ``t_s`` (``estimate``); the next sample is due a
+        planning step later."""
+        self.next_sample_s = t_s + self.step_s
+        return self.estimate(t_s)
+
     def planner_for(self, frames_per_step: int, height_m: float | None = None):
         """The planner for ``frames_per_step`` frames a step and a camera ``height_m`` above
         the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``)."""
@@ -175,9 +184,10 @@ class GuidanceController:
             steps = int(round((t_s - self.plan.t_s) / self.step_s))
             warm = shift_plan(self.plan.controls, steps)
         fps = self.frames_per_step(t_s)
-        result = self.planner_for(fps, height_m).plan(Belief(np.asarray(uav, float), means, covs),
-                                                      warm)
-        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]))
+        belief = Belief(np.asarray(uav, float), means, covs)
+        result = self.planner_for(fps, height_m).plan(belief, warm)
+        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
+                              belief, warm)
         self.next_plan_s = t_s + self.replan_s
         return self.plan
 

@@ -1,13 +1,13 @@
 """The simulated vehicle's pure core: the world at 50 Hz, the battery, and the autopilot's rules.
 
-No sockets and no clocks here (``sim_vehicle.server`` is the loop). ``SimWorld`` steps the same
-functions as ``guidance.mission.run_mission`` (``make_scenario``, ``Camera.observe``,
-``step_uav``, ``step_targets``, the fuel table) and in the same order at every tick ``i``
-(``t = i dt``): the camera frame when one is due (taken with the bank held over the tick that
-just ended), then the control for the tick, the energy ``P(V, |bank|) dt`` and the step. The
-random draws come from one ``numpy.random.Generator`` seeded like ``run_mission``'s: the
-scenario first, then each frame's, so ``(config, seed)`` gives the same targets, tracks and
-measurement noise in both.
+No sockets and no clocks here (``sim_vehicle.server`` is the loop). ``SimWorld`` is the world of
+the sim server and of ``guidance.mission.run_mission`` alike (``make_scenario``,
+``Camera.observe``, ``step_uav``, ``step_targets``, the fuel table), in the same order at every
+tick ``i`` (``t = i dt``): the camera frame when one is due (taken with the bank held over the
+tick that just ended), then the control for the tick, the energy ``P(V, |bank|) dt`` and the
+step. The random draws come from one ``numpy.random.Generator`` seeded with the run's seed:
+the scenario first, then each frame's, so ``(config, seed)`` gives the same targets, tracks
+and measurement noise in both.
 
 ``Autopilot`` is what an ArduPlane in GUIDED does with the daemon's messages (AUTOPILOTS.md,
 the ArduPlane SITL README): roll from SET_ATTITUDE_TARGET's quaternion when the type_mask says

@@ -1,5 +1,5 @@
-"""The daemon's core without MAVLink: the controller in lockstep with the sim's world must be
-``run_mission`` exactly; the schedule and the cue on their own."""
+"""The daemon's core without MAVLink: the schedule and the cue on their own (``run_mission`` is
+the controller in lockstep with the sim's world: tests/test_mission.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import pytest
 from guidance.config import config_from_dict
 from guidance.controller import GuidanceController
 from guidance.cue import CueError, Prior
-from guidance.mission import run_mission
 from guidance.tracker import Frame
 from sim_vehicle.vehicle import SimWorld
 
@@ -24,38 +23,24 @@ def _cfg(**sections):
     return config_from_dict(base)
 
 
-def lockstep(cfg, seed: int, warm_up: bool = False):
-    """The sim's world and the controller, one tick at a time, no wire and no latency."""
-    world = SimWorld(cfg, seed)
-    ctl = GuidanceController(cfg, world.prior())
-    if warm_up:
-        ctl.warm_up(world.uav.as_array())
-        world.warm_up()
-    ctl.start(0.0)
-    errors = []
-    for i in range(int(round(cfg.scenario.duration_s / world.dt_s))):
-        t = world.t_s
-        if world.frame_due():
-            frame, _, _ = world.observe()
-            assert ctl.add_frame(frame)
-        if i % world.step_ticks == 0:
-            means, _ = ctl.estimate(t)
-            errors.append(np.hypot(*(means[:, :2] - world.targets[:, :2]).T))
-        if t >= ctl.next_plan_s - 1e-9:
-            ctl.make_plan(t, world.uav.as_array())
-        world.advance(*ctl.control_at(t))
-    return world, float(np.mean(errors))
-
-
-@pytest.mark.parametrize("n_targets,frame_period_s", [(1, 2.0), (2, 2.0), (1, 0.5)])
-def test_lockstep_is_run_mission_exactly(n_targets, frame_period_s):
-    """Same scenario draws, same frame draws, same order of events: the same floats."""
-    cfg = _cfg(scenario={"n_targets": n_targets}, camera={"frame_period_s": frame_period_s})
-    world, err = lockstep(cfg, seed=3, warm_up=frame_period_s == 2.0 and n_targets == 1)
-    ref = run_mission(cfg, 3)
-    assert world.battery.energy_wh == ref.energy_wh
-    assert world.observed_pct == ref.observed_pct
-    assert err == pytest.approx(ref.error_m_mean, rel=1e-12)
+def test_warm_up_changes_nothing():
+    """The daemon and the sim warm up before the mission (compiled kernels); the first plan and
+    the world's random stream are those of a cold start."""
+    cfg = _cfg(scenario={"n_targets": 2})
+    out = []
+    for warm in (False, True):
+        world = SimWorld(cfg, 3)
+        ctl = GuidanceController(cfg, world.prior())
+        if warm:
+            ctl.warm_up(world.uav.as_array())
+            world.warm_up()
+        ctl.start(0.0)
+        frame, _, _ = world.observe()
+        assert ctl.add_frame(frame)
+        plan = ctl.make_plan(0.0, world.uav.as_array())
+        out.append((plan.controls, world.rng.random()))
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    assert out[0][1] == out[1][1]
 
 
 def test_frames_per_step_counts_the_last_step():

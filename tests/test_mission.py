@@ -48,6 +48,36 @@ def test_finer_physics_step_and_camera_rate():
     assert r.plans == 20 and r.all_observed
 
 
+# run_mission before it became the controller in lockstep with the sim's world (the loop the
+# experiments in docs/results were run with): seed 3, 60 s, ratio 1:5, 50 Hz physics
+RECORDED = [
+    ("robust", 1, 2.0, 1.8817304091932308, [4.1916976274473505], [70.0]),
+    ("robust", 2, 2.0, 2.040651236270997, [15.064093697898873, 14.7600331891258],
+     [40.0, 43.333333333333336]),
+    ("paper", 1, 0.5, 1.722532978534051, [4.598589141957193], [65.83333333333333]),
+    ("paper", 2, 2.0, 1.888199320935108, [159.1029429652011, 34.87294067565422],
+     [23.333333333333332, 33.333333333333336]),
+]
+
+
+@pytest.mark.parametrize("mode,n_targets,frame_period_s,energy_wh,error_m,observed_pct",
+                         RECORDED)
+def test_the_loop_is_the_one_the_results_were_made_with(mode, n_targets, frame_period_s,
+                                                        energy_wh, error_m, observed_pct):
+    """The same scenario and frame draws, the same order of events on 0.02 s ticks (a sample
+    every step, a plan every 4 s, frames at 0.5 or 2 s): the same floats (rel 1e-12 leaves
+    room for summation order, not for a plan that moved by a tick)."""
+    cfg = _cfg(mode=mode, scenario={"n_targets": n_targets, "duration_s": 60.0,
+                                    "altitude_m": 500.0},
+               planner={"lambda2": 5.0}, sim={"physics_dt_s": 0.02},
+               camera={"frame_period_s": frame_period_s})
+    r = run_mission(cfg, 3)
+    assert r.energy_wh == pytest.approx(energy_wh, rel=1e-12)
+    assert r.error_m_per_target == pytest.approx(error_m, rel=1e-12)
+    assert r.observed_pct == pytest.approx(observed_pct, rel=1e-12)
+    assert r.plans == 15
+
+
 def test_physics_step_must_divide_the_periods():
     cfg = _cfg(sim={"physics_dt_s": 0.3})
     with pytest.raises(ConfigError, match="planner.step_s"):
