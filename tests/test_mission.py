@@ -5,6 +5,7 @@ import pytest
 
 from guidance.config import ConfigError, config_from_dict
 from guidance.mission import run_mission
+from guidance.models.fuel import FuelTable
 
 pytestmark = pytest.mark.scenario
 
@@ -24,15 +25,39 @@ def test_same_seed_same_run_other_seed_other_run():
     assert a.energy_wh != c.energy_wh
 
 
-def test_metrics_are_physical():
-    r = run_mission(_cfg(), 1)
-    duration = 80.0
-    floor_wh = 98.333 * duration / 3600.0      # wings level at 16 m/s
-    ceil_wh = 135.0 * duration / 3600.0        # 25 m/s at 30 deg (table value)
-    assert floor_wh - 1e-6 <= r.energy_wh <= ceil_wh
-    assert r.plans == duration / 4.0
-    assert 0.0 <= r.observed_pct[0] <= 100.0
-    assert r.error_m_mean >= 0.0
+def test_energy_is_table_one_over_the_flown_speeds():
+    """An oracle outside the loop: ``straight_level`` plans full deceleration wings level, so
+    the UAV slows from 20 m/s at 2 m/s^2 to 16 m/s and holds it; the energy is Table I's
+    P(V, 0) over that speed profile, tick by tick at the speed each tick starts with."""
+    cfg = _cfg(planner={"kind": "straight_level"}, sim={"physics_dt_s": 0.5})
+    r = run_mission(cfg, 1)
+    u, fuel, dt = cfg.uav, FuelTable.paper(), 0.5
+    v, energy_j = u.initial_speed_m_s, 0.0
+    for _ in range(int(80.0 / dt)):
+        energy_j += fuel.power_w(v, 0.0) * dt                  # E += P(V, 0) dt
+        v = max(v - u.max_accel_m_s2 * dt, u.min_speed_m_s)     # V += a dt, clipped
+    assert r.energy_wh == pytest.approx(energy_j / 3600.0, rel=1e-12)
+    assert r.plans == 20                                       # every 4 s of 80 s, on 0.5 s ticks
+
+
+def test_tracking_metrics_are_those_of_the_recorded_run():
+    """The SPEC's metrics recomputed from the run's own record with plain numpy: the error a
+    time-average per target (a sample every 2 s step), then a mean over targets; observed a
+    percent of the frames (every second here, so twice the samples); lost at the end: unseen
+    in the last 100 s. Seed 1 sees both targets, then loses one."""
+    cfg = _cfg(mode="paper", scenario={"n_targets": 2, "altitude_m": 200.0, "duration_s": 400.0},
+               planner={"lambda2": 0.0}, sim={"physics_dt_s": 1.0}, camera={"frame_period_s": 1.0})
+    r = run_mission(cfg, 1, record=True)
+    h = r.history
+    err = np.linalg.norm(h["means"][:, :, :2] - h["targets"][:, :, :2], axis=2)   # (200, 2)
+    det = h["detected"]                                                          # (400, 2)
+    assert err.shape == (200, 2) and det.shape == (400, 2)
+    assert r.error_m_per_target == pytest.approx(err.mean(axis=0).tolist(), rel=1e-12)
+    assert r.error_m_mean == pytest.approx(err.mean(), rel=1e-12)
+    assert r.observed_pct == pytest.approx((100.0 * det.mean(axis=0)).tolist(), rel=1e-12)
+    last_seen_s = [np.flatnonzero(d).max() * 1.0 for d in det.T]       # frame k at k s
+    assert r.all_observed == bool(det.any(axis=0).all()) and r.all_observed
+    assert r.lost_at_end == (min(last_seen_s) < 400.0 - 100.0) and r.lost_at_end
 
 
 @pytest.mark.parametrize("n_targets", [1, 2])
