@@ -1,5 +1,6 @@
-"""Progress of a sweep on standard error: a bar with rate and ETA on a terminal (tqdm when it
-is installed, a one-line fallback otherwise), a quiet line every 10% or minute when not."""
+"""Progress on standard error (a sweep's runs, the planner bench's states): a bar with rate and
+ETA on a terminal (tqdm when it is installed, a one-line fallback otherwise), a quiet line every
+10% or minute when not."""
 
 from __future__ import annotations
 
@@ -14,15 +15,17 @@ def _hms(seconds: float) -> str:
 
 
 class Progress:
-    """``update(n)`` as runs finish, ``note(text)`` for a message, ``close()`` at the end."""
+    """``update(n)`` as items (``unit``: runs by default) finish, ``note(text)`` for a message,
+    ``close()`` at the end."""
 
     def __init__(self, total: int, stream=None, tty: bool | None = None,
-                 prefix: str = "experiment", quiet_every_s: float = 60.0):
+                 prefix: str = "experiment", quiet_every_s: float = 60.0, unit: str = "run"):
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty() if tty is None else tty
         self.total = total
         self.done = 0
         self.prefix = prefix
+        self.unit = unit
         self.t0 = time.perf_counter()
         self.quiet_every_s = quiet_every_s
         self._last_line_t = self.t0
@@ -37,7 +40,7 @@ class Progress:
                 except (OSError, ValueError, AttributeError):
                     cols = 0
                 width = {"dynamic_ncols": True} if cols > 0 else {"ncols": 100, "nrows": 24}
-                self._bar = tqdm(total=total, file=self.stream, unit="run", smoothing=0.05,
+                self._bar = tqdm(total=total, file=self.stream, unit=unit, smoothing=0.05,
                                  desc=prefix, **width)
             except ImportError:
                 self._bar = None
@@ -48,8 +51,8 @@ class Progress:
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
         pct = 100.0 * self.done / self.total if self.total else 100.0
         eta_s = _hms(eta) if eta == eta else "?"
-        return (f"{self.prefix}: {self.done}/{self.total} runs ({pct:.0f}%), "
-                f"{rate:.2f} runs/s, elapsed {_hms(el)}, ETA {eta_s}")
+        return (f"{self.prefix}: {self.done}/{self.total} {self.unit}s ({pct:.0f}%), "
+                f"{rate:.2f} {self.unit}s/s, elapsed {_hms(el)}, ETA {eta_s}")
 
     def update(self, n: int = 1) -> None:
         self.done += n
