@@ -80,13 +80,14 @@ class SimWorld:
 
     cfg: Config
     seed: int
-    dt_s: float = field(init=False)
+    dt_s: float | None = None          # the tick; None: sim.vehicle_dt_s (run_mission: its own)
     tick: int = 0
     frame_seq: int = 0
     battery: Battery = field(default_factory=Battery)
 
     def __post_init__(self):
-        self.dt_s = self.cfg.sim.vehicle_dt_s
+        if self.dt_s is None:
+            self.dt_s = self.cfg.sim.vehicle_dt_s
         self.rng = np.random.default_rng(self.seed)
         self.scenario = make_scenario(self.cfg, self.rng)
         self.uav = self.scenario.uav
