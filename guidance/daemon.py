@@ -418,8 +418,8 @@ class Daemon:
         """(pitch_rad, thrust_norm) from the daemon's own loops, or (None, None) without a
         fresh measured airspeed and height."""
         v = self.vehicle
-        airspeed, height, climb, roll = (v.airspeed_m_s(tau), v.height_m(tau), v.climb_m_s(tau),
-                                         v.roll_rad(tau))
+        airspeed, height, climb, roll = (v.airspeed_or_ground_m_s(tau), v.height_m(tau),
+                                         v.climb_m_s(tau), v.roll_rad(tau))
         if airspeed is None or height is None:
             return None, None
         return self.speed_height.step(self.schedule.loop_dt(tau), airspeed, height, climb or 0.0,

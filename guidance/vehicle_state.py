@@ -61,6 +61,7 @@ class VehicleState:
         self._climb: tuple[float, float] | None = None
         self._roll: tuple[float, float] | None = None
         self._origin_said = False
+        self._ground_said = False
         self.energy_wh: float | None = None               # the battery's own count, if any
         self.power_w: float | None = None                 # its voltage x current, if given
 
@@ -159,6 +160,20 @@ class VehicleState:
 
     def airspeed_m_s(self, t_s: float) -> float | None:
         return self._fresh(self._airspeed, t_s)
+
+    def airspeed_or_ground_m_s(self, t_s: float) -> float | None:
+        """The measured airspeed, or without one the ground speed (equal in still air), said
+        once: PX4 sends NaN airspeed once its airspeed check fails the sensor, and a speed
+        loop that stopped then would stop the setpoints, and OFFBOARD with them."""
+        airspeed = self.airspeed_m_s(t_s)
+        s = self.latest
+        if airspeed is not None or s is None or t_s - s.t_s > FRESH_S:
+            return airspeed
+        if not self._ground_said:
+            self._ground_said = True
+            self.notes.append(f"t={t_s:.2f} s: no airspeed from the vehicle: its speed loop "
+                              "runs on the ground speed")
+        return s.speed_m_s
 
     def climb_m_s(self, t_s: float) -> float | None:
         return self._fresh(self._climb, t_s)

@@ -108,6 +108,18 @@ def test_local_position_first_airspeed_for_speed_course_from_ground_velocity():
     assert s.sample_at(1.05).t_s == 1.0 and s.sample_at(0.5) is None
 
 
+def test_without_airspeed_the_speed_loop_gets_the_ground_speed_said_once():
+    s = VehicleState(ORIGIN)
+    s.on_vfr_hud(1.0, codec.VfrHud(18.0, 21.2, 45.0, 0.5, 800.0, 0.3))
+    s.on_local(1.0, _lpn(0.0, 0.0, vn=12.0, ve=9.0))
+    assert s.airspeed_or_ground_m_s(1.5) == 18.0 and not s.notes      # the airspeed, fresh
+    s.on_local(2.5, _lpn(30.0, 20.0, vn=12.0, ve=9.0))                # VFR_HUD has stopped
+    assert s.airspeed_or_ground_m_s(2.6) == pytest.approx(15.0)        # hypot(12, 9)
+    assert s.airspeed_or_ground_m_s(2.7) == pytest.approx(15.0)
+    assert len(s.notes) == 1 and "ground speed" in s.notes[0]
+    assert s.airspeed_or_ground_m_s(4.0) is None                       # no position either
+
+
 def test_global_position_waits_then_maps_about_the_vehicles_own_origin():
     vehicle_origin = codec.GpsOrigin(-35.363261, 149.165230, 584.0)
     o = GeoOrigin(vehicle_origin.lat_deg, vehicle_origin.lon_deg, vehicle_origin.alt_amsl_m)
