@@ -4,6 +4,7 @@ the command stream, the autopilot profiles, staleness and rejected fields, deter
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from collections import deque
 
@@ -65,6 +66,7 @@ class ScriptedVehicle:
         self.d, self.link, self.wall = daemon, link, wall
         self.mode = mode
         self.local = True                  # False: GLOBAL_POSITION_INT only
+        self.hud = True                    # False: no VFR_HUD (PX4's NaN airspeed is refused)
         o = cfg.origin
         self.origin = fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m)
 
@@ -90,7 +92,7 @@ class ScriptedVehicle:
                     lat, lon, alt = self.origin.to_geodetic(u.north_m, u.east_m, -500.0)
                     msgs.append(_from(codec.encode_global_position_int(
                         t, lat, lon, alt, 500.0, vn, ve, 0.0, None)))
-            if w.tick % 12 == 0:                                  # ~4 Hz
+            if w.tick % 12 == 0 and self.hud:                     # ~4 Hz
                 msgs.append(_from(codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s,
                                                        math.degrees(u.heading_rad) % 360.0,
                                                        0.5, 800.0, 0.0)))
@@ -326,3 +328,18 @@ def test_held_for_the_cue_it_reads_the_vehicle_and_flies_nothing_then_starts_at_
     assert link.of_type("SET_ATTITUDE_TARGET")
     with pytest.raises(CueError, match="target"):                 # a cue of the wrong size
         d.release(SimWorld(config_from_dict({"scenario": {"n_targets": 2}}), 0).prior())
+
+
+def test_px4_without_airspeed_keeps_its_setpoints_on_the_ground_speed(caplog):
+    caplog.set_level(logging.INFO, logger="guidance")
+    d, link, wall, v = _rig(profile="px4", mode=codec.PX4_MAIN_MODE_OFFBOARD << 16)
+    v.fly(6.0)
+    assert d.handover.commanding
+    v.hud = False                          # PX4 failed its airspeed sensor: NaN, refused
+    n0 = len(link.of_type("SET_ATTITUDE_TARGET"))
+    v.fly(5.0)
+    sent = link.of_type("SET_ATTITUDE_TARGET")[n0:]
+    assert len(sent) >= 45                 # the 10 Hz stream goes on: OFFBOARD is kept
+    assert all(0.0 < c.thrust <= 1.0 for c in sent)
+    said = [r for r in caplog.records if "ground speed" in r.getMessage()]
+    assert len(said) == 1
