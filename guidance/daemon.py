@@ -328,10 +328,9 @@ class Daemon:
         ctl = self.ctl
         while now >= ctl.next_sample_s - 1e-9 and self._frame_wait_over(ctl.next_sample_s, now):
             t = ctl.next_sample_s
-            means, _ = ctl.estimate(t)
+            means, _ = ctl.sample(t)                    # and the next one a step later
             self.samples.append({"t_s": t, "boot_s": t - self._boot_zero_s,
                                  "means": means[:, :2].tolist()})
-            ctl.next_sample_s = t + ctl.step_s
 
     def _maybe_plan(self, now: float) -> None:
         ctl = self.ctl
