@@ -54,15 +54,15 @@ CONTROL_MODE = {"arduplane": "GUIDED", "px4": "OFFBOARD"}
 # parameters). Its missions fly its own envelope, 10-13 m/s, with PX4 told the same.
 # ArduPlane's TECS overshoots a speed step by 1-2 m/s (seen: 15.9-25.8 m/s for commands of
 # 17-24) and its roll loop a reversal by 5-6 deg (seen: 35.5 deg for 30 commanded, 32.9 for
-# 27). So the daemon plans within 2 m/s of the autopilot's airspeed limits (AIRSPEED_MIN/MAX:
-# the mission's 16/25) and 26 deg of bank, and what is flown stays in the mission's envelope
-# (16-25 m/s, |roll| <= 32 deg; seed 1: 16.4-24.7 m/s, 31.5 deg). Ramping the reversals
+# 27, 32.3 for 26). So the daemon plans 2 m/s above the autopilot's AIRSPEED_MIN and 2.5 m/s
+# below its AIRSPEED_MAX (the mission's 16/25; 23 gave 25.03 m/s once) and within 25 deg of
+# bank, and what is flown stays in the mission's envelope (16-25 m/s, |roll| <= 32 deg). Ramping the reversals
 # (``--bank-slew``) cut the overshoot too, but the plans assume the bank at once and tracking
 # fell apart (seed 1, 45 deg/s: 70 m mean error, 7.5 % observed, against 21 m and 44 % at 30
 # deg unramped), so ArduPlane gets its steps.
 AIRFRAME_ENVELOPE = {
-    "arduplane": {"uav.min_speed_m_s": 18.0, "uav.max_speed_m_s": 23.0,
-                  "uav.max_bank_deg": 26.0},
+    "arduplane": {"uav.min_speed_m_s": 18.0, "uav.max_speed_m_s": 22.5,
+                  "uav.max_bank_deg": 25.0},
     "px4": {"uav.min_speed_m_s": 10.0, "uav.max_speed_m_s": 13.0,
             "uav.initial_speed_m_s": 12.0, "uav.max_bank_deg": 28.0},
 }
