@@ -15,6 +15,7 @@ import math
 import sys
 
 import bridge  # imports nothing else: an entry point sets MAVLINK20 first
+from guidance.config import Config, config_from_dict, load_config, with_overrides
 
 EXIT_BAD_INPUT = 2                 # every command's exit code for input it refuses
 
@@ -48,6 +49,53 @@ def mavlink_program_args(parser: argparse.ArgumentParser, argv: list[str] | None
     if args is not None:
         log_to_stderr(args.quiet)
     return args
+
+
+def mavlink_parser(prog: str, description: str, links: dict[str, str]) -> OneLineParser:
+    """The parser of a MAVLink program (the daemon, sim-vehicle, the camera): its required
+    links first, each a pymavlink URL (``{"--mavlink": help}``), then ``--quiet``."""
+    p = OneLineParser(prog=prog, description=description)
+    for flag, text in links.items():
+        p.add_argument(flag, required=True, metavar="URL", help=text)
+    p.add_argument("--quiet", action="store_true", help="log warnings only")
+    return p
+
+
+def add_config(p: argparse.ArgumentParser, what: str = "", *, old_name: bool = False) -> None:
+    """``--config FILE`` (``what`` says which sections the program reads); ``old_name`` keeps
+    ``--scenario``, the flag's name in older releases, as an alias."""
+    flags = ("--config", "--scenario") if old_name else ("--config",)
+    p.add_argument(*flags, dest="config", metavar="FILE",
+                   help=f"configuration YAML{f' ({what})' if what else ''}; default: the "
+                        "built-in defaults" + ("; --scenario is its older name" if old_name
+                                               else ""))
+
+
+def add_files(p: argparse.ArgumentParser, flags: dict[str, str]) -> None:
+    """Flags that each name a file (flag -> help), in that order."""
+    for flag, text in flags.items():
+        p.add_argument(flag, metavar="FILE", help=text)
+
+
+def add_seed(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed", type=seed, default=0, metavar="N", help="scenario seed (default 0)")
+
+
+def add_signing_key(p: argparse.ArgumentParser, then: str = "") -> None:
+    """``--signing-key FILE``; ``then`` says what the program does with unsigned input."""
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing key: 32 raw bytes, or a passphrase (SHA-256, as "
+                        f"MAVProxy){f'; {then}' if then else ''}")
+
+
+def configuration(args: argparse.Namespace, flag_keys: dict[str, str] | None = None) -> Config:
+    """A program's configuration: ``--config FILE`` (or the defaults), then each flag of
+    ``flag_keys`` (argument name -> dotted key, ``{"plan_deadline": "daemon.plan_deadline_s"}``)
+    that was given, checked like the file's own values."""
+    cfg = load_config(args.config) if args.config else config_from_dict({})
+    given = {key: getattr(args, name) for name, key in (flag_keys or {}).items()
+             if getattr(args, name) is not None}
+    return with_overrides(cfg, given) if given else cfg
 
 
 def log_to_stderr(quiet: bool) -> None:

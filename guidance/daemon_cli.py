@@ -18,7 +18,7 @@ from bridge import codec
 from bridge.signing import Signing, SigningKeyError
 from guidance import argtypes
 from guidance.argtypes import EXIT_BAD_INPUT
-from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+from guidance.config import ConfigError
 from guidance.cue import CueError, Prior
 from guidance.daemon import Daemon
 from guidance.daemon_settings import DaemonSettings
@@ -27,25 +27,24 @@ log = logging.getLogger("guidance")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argtypes.OneLineParser(
-        prog="guidance",
-        description="The guidance daemon: tracks ground targets with "
-                    "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
-    p.add_argument("--mavlink", required=True, metavar="URL",
-                   help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
-    p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
+    p = argtypes.mavlink_parser(
+        "guidance", "The guidance daemon: tracks ground targets with the vehicle's camera and "
+                    "flies it by SET_ATTITUDE_TARGET (MAVLink 2).",
+        {"--mavlink": "pymavlink connection string; udp:127.0.0.1:14550 listens there"})
+    argtypes.add_config(p)
     p.add_argument("--camera", metavar="URL",
                    help="a link of its own for the camera's DETECTION_FRAME / DETECTION (a "
                         "camera process, e.g. udpin:127.0.0.1:14600); default: they come on "
                         "the vehicle's link, as from the bundled sim-vehicle")
-    p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
-                   "--cue-out writes one); default: diffuse around the local origin")
+    argtypes.add_files(p, {
+        "--cue": "initial belief of the targets (sim-vehicle --cue-out writes one); default: "
+                 "diffuse around the local origin",
+        "--tlog": "write every message received and sent",
+        "--record": "write plans, estimates and counters as JSON at the end"})
     p.add_argument("--wait-cue", type=argtypes.positive_number, metavar="S",
                    help="wait up to S wall seconds for the --cue file to appear (a camera "
                         "process that places the targets writes it), then start")
-    p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
-    p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
-                   "or a passphrase, SHA-256 as MAVProxy)")
+    argtypes.add_signing_key(p)
     p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
                    help="profile of the vehicle: its control mode and who holds speed and "
                         "height (default ardupilot, which the bundled sim-vehicle is)")
@@ -67,19 +66,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the vehicle's system id (default 1)")
     p.add_argument("--sysid", type=argtypes.system_id, default=1, metavar="N",
                    help="our system id (default 1: the vehicle's own, as an onboard computer)")
-    p.add_argument("--record", metavar="FILE", help="write plans, estimates and counters as "
-                                                    "JSON at the end")
-    p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
 
 
-def configuration(args) -> Config:
-    """The daemon's configuration: ``--config FILE`` (or the defaults), then the flags that set
-    one of its keys (``--plan-deadline``: ``daemon.plan_deadline_s``)."""
-    cfg = load_config(args.config) if args.config else config_from_dict({})
-    if args.plan_deadline is not None:
-        cfg = with_overrides(cfg, {"daemon.plan_deadline_s": args.plan_deadline})
-    return cfg
+FLAG_KEYS = {"plan_deadline": "daemon.plan_deadline_s"}   # the flags that set a config key
 
 
 def _wait_for_cue(daemon: Daemon, path: str, limit_s: float) -> bool:
@@ -108,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
         print("guidance: --wait-cue needs --cue FILE", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
-        cfg = configuration(args)
+        cfg = argtypes.configuration(args, FLAG_KEYS)
         signing = Signing.from_file(args.signing_key) if args.signing_key else None
         # with --wait-cue the cue comes once the daemon listens (the camera places the targets
         # when it is ready): until then a diffuse prior and no mission

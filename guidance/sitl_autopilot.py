@@ -27,6 +27,7 @@ import json
 import math
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import yaml
@@ -56,10 +57,10 @@ CONTROL_MODE = {"arduplane": "GUIDED", "px4": "OFFBOARD"}
 # 17-24) and its roll loop a reversal by 5-6 deg (seen: 35.5 deg for 30 commanded, 32.9 for
 # 27, 32.3 for 26). So the daemon plans 2 m/s above the autopilot's AIRSPEED_MIN and 2.5 m/s
 # below its AIRSPEED_MAX (the mission's 16/25; 23 gave 25.03 m/s once) and within 25 deg of
-# bank, and what is flown stays in the mission's envelope (16-25 m/s, |roll| <= 32 deg). Ramping the reversals
-# (``--bank-slew``) cut the overshoot too, but the plans assume the bank at once and tracking
-# fell apart (seed 1, 45 deg/s: 70 m mean error, 7.5 % observed, against 21 m and 44 % at 30
-# deg unramped), so ArduPlane gets its steps.
+# bank, and what is flown stays in the mission's envelope (16-25 m/s, |roll| <= 32 deg).
+# Ramping the reversals (``--bank-slew``) cut the overshoot too, but the plans assume the bank
+# at once and tracking fell apart (seed 1, 45 deg/s: 70 m mean error, 7.5 % observed, against
+# 21 m and 44 % at 30 deg unramped), so ArduPlane gets its steps.
 AIRFRAME_ENVELOPE = {
     "arduplane": {"uav.min_speed_m_s": 18.0, "uav.max_speed_m_s": 22.5,
                   "uav.max_bank_deg": 25.0},
@@ -85,6 +86,21 @@ CRASH_HEIGHT_M = 5.0
 
 class AutopilotRunFailed(RuntimeError):
     """A process of the run failed; the message says which and has its log's tail."""
+
+
+def _wait_for(done: Callable[[], bool], proc: subprocess.Popen, name: str, log_path: Path,
+              limit_s: float, failure: str) -> None:
+    """Poll until ``done()``; ``AutopilotRunFailed`` (with the log's tail) if ``proc`` exits
+    first, or if ``limit_s`` wall seconds pass (the message: "the NAME FAILURE within ...")."""
+    deadline = time.monotonic() + limit_s
+    while not done():
+        if proc.poll() is not None:
+            raise AutopilotRunFailed(f"the {name} exited with {proc.returncode}: "
+                                     f"{_tail(log_path)}")
+        if time.monotonic() > deadline:
+            raise AutopilotRunFailed(f"the {name} {failure} within {limit_s:g} s: "
+                                     f"{_tail(log_path)}")
+        time.sleep(0.05)
 
 
 def make_vehicle(name: str, path: str | Path, workdir: Path, instance: int,
@@ -161,15 +177,8 @@ class AutopilotRun:
                          self.vehicle.gcs.target_system),
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=open(r / "camera.log", "wb"), env=self._env)
-        deadline = time.monotonic() + CUE_WAIT_S
-        while not (r / "cue.yaml").exists():
-            if self.camera.poll() is not None:
-                raise AutopilotRunFailed(f"the camera exited with {self.camera.returncode}: "
-                                         f"{_tail(r / 'camera.log')}")
-            if time.monotonic() > deadline:
-                raise AutopilotRunFailed(f"the camera placed no targets within {CUE_WAIT_S:g} "
-                                         f"s: {_tail(r / 'camera.log')}")
-            time.sleep(0.1)
+        _wait_for(lambda: (r / "cue.yaml").exists(), self.camera, "camera", r / "camera.log",
+                  CUE_WAIT_S, "placed no targets")
 
     def write_config(self) -> None:
         (self.report / "config.yaml").write_text(yaml.safe_dump(self.cfg.to_dict(),
@@ -198,15 +207,8 @@ class AutopilotRun:
     def wait_daemon_ready(self, backstop_s: float = DAEMON_START_S) -> None:
         """Until the newest daemon has started up and waits for the cue (its log says so)."""
         log_path = self.daemon_file(len(self.daemons), "log")
-        deadline = time.monotonic() + backstop_s
-        while "waiting up to" not in log_path.read_text(errors="replace"):
-            if self.daemons[-1].poll() is not None:
-                raise AutopilotRunFailed(f"the daemon exited with {self.daemons[-1].returncode}"
-                                         f": {_tail(log_path)}")
-            if time.monotonic() > deadline:
-                raise AutopilotRunFailed(f"the daemon did not start within {backstop_s:g} s: "
-                                         f"{_tail(log_path)}")
-            time.sleep(0.05)
+        _wait_for(lambda: "waiting up to" in log_path.read_text(errors="replace"),
+                  self.daemons[-1], "daemon", log_path, backstop_s, "did not start")
 
     def daemon_file(self, n: int, ext: str) -> Path:
         """The record of daemon ``n`` (1, 2, ...): daemon.EXT, then daemon.2.EXT, ..."""

@@ -52,7 +52,7 @@ from bridge.fields import MAX_ALT_AMSL_M, MIN_ALT_AMSL_M, FieldError, ranged
 from bridge.signing import Signing, SigningKeyError, load_key
 from guidance import argtypes
 from guidance.argtypes import json_safe
-from guidance.config import ConfigError, config_from_dict, load_config
+from guidance.config import ConfigError
 from sim_vehicle.camera_pose import CameraCore, FrameOut
 
 log = logging.getLogger("camera-node")
@@ -259,34 +259,24 @@ def _save_atomic(prior, path: str) -> None:
 
 # ---- the command ------------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    p = argtypes.OneLineParser(
-        prog="camera-node",
-        description="Simulated ground targets and a body-fixed downward camera on any vehicle: "
-                    "pose from its telemetry, DETECTION_FRAME/DETECTION to the daemon.")
-    p.add_argument("--pose", required=True, metavar="URL",
-                   help="the vehicle's telemetry, e.g. tcp:127.0.0.1:5763 (ArduPlane SITL "
-                        "SERIAL2) or udpin:127.0.0.1:14030")
-    p.add_argument("--to", required=True, metavar="URL",
-                   help="where the frames go, e.g. udpout:127.0.0.1:14600 (the daemon's "
-                        "camera link)")
-    p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
-                   help="configuration YAML (scenario, camera, planner.step_s; default "
-                        "built-in); --scenario is its older name")
-    p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
-                   help="scenario seed (default 0)")
-    p.add_argument("--cue-out", metavar="FILE", help="write the initial tracks (the daemon's "
-                                                     "--cue) once the targets are placed")
-    p.add_argument("--record", metavar="FILE", help="write the truth and the frames as JSON at "
-                                                    "the end")
+    p = argtypes.mavlink_parser(
+        "camera-node", "Simulated ground targets and a body-fixed downward camera on any "
+                       "vehicle: pose from its telemetry, DETECTION_FRAME/DETECTION to the daemon.",
+        {"--pose": "the vehicle's telemetry, e.g. tcp:127.0.0.1:5763 (ArduPlane SITL SERIAL2) "
+                   "or udpin:127.0.0.1:14030",
+         "--to": "where the frames go, e.g. udpout:127.0.0.1:14600 (the daemon's camera link)"})
+    argtypes.add_config(p, "scenario, camera, planner.step_s", old_name=True)
+    argtypes.add_seed(p)
+    argtypes.add_signing_key(p)
+    argtypes.add_files(p, {
+        "--cue-out": "write the initial tracks (the daemon's --cue) once the targets are placed",
+        "--record": "write the truth and the frames as JSON at the end"})
     p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
                    help="vehicle seconds after the first frame, then exit (default: until "
                         "stopped)")
-    p.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key: 32 raw bytes, or a passphrase (SHA-256)")
     p.add_argument("--system", type=argtypes.system_id, default=SYSID, metavar="N",
                    help="the vehicle's MAVLink system id, which the camera is a component of "
                         f"(default {SYSID})")
-    p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
 
 
@@ -298,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     from bridge.link import LinkError  # after MAVLINK20: see CameraNode.__init__
 
     try:
-        cfg = load_config(args.config) if args.config else config_from_dict({})
+        cfg = argtypes.configuration(args)
         key = load_key(args.signing_key) if args.signing_key else None
         node = CameraNode(cfg, args.seed, args.pose, args.to, duration_s=args.duration,
                           system_id=args.system,

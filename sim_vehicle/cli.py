@@ -23,9 +23,8 @@ import sys
 
 from bridge.signing import SigningKeyError, load_key
 from guidance import argtypes
-from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
-
-EXIT_BAD_INPUT = 2
+from guidance.argtypes import EXIT_BAD_INPUT
+from guidance.config import ConfigError
 
 
 def _fail(text: str) -> int:
@@ -34,29 +33,22 @@ def _fail(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argtypes.OneLineParser(
-        prog="sim-vehicle",
-        description="Simulated fixed-wing UAV, ground targets and a "
-                    "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
-    p.add_argument("--mavlink", required=True, metavar="URL",
-                   help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
-                        "daemon listens)")
+    p = argtypes.mavlink_parser(
+        "sim-vehicle", "Simulated fixed-wing UAV, ground targets and a downward camera, "
+                       "speaking MAVLink 2 (ArduPlane-like, GUIDED).",
+        {"--mavlink": "pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
+                      "daemon listens)"})
     p.add_argument("--out", action="append", default=[], metavar="URL",
                    help="another output (a ground station), e.g. udpout:127.0.0.1:14551; "
                         "repeatable")
-    p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
-                   help="configuration YAML (default: the built-in defaults); --scenario is "
-                        "its older name")
-    p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
-                   help="scenario seed (default 0)")
+    argtypes.add_config(p, old_name=True)
+    argtypes.add_seed(p)
     p.add_argument("--speedup", type=argtypes.positive_number, default=1.0, metavar="X",
                    help="vehicle time runs X times wall time (default 1)")
     p.add_argument("--duration", type=argtypes.nonnegative_number, metavar="S",
                    help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
                         "duration_s)")
-    p.add_argument("--signing-key", metavar="FILE",
-                   help="MAVLink 2 signing key: 32 raw bytes, or a passphrase (SHA-256, as "
-                        "MAVProxy); unsigned and wrongly signed commands are then refused")
+    argtypes.add_signing_key(p, "unsigned and wrongly signed commands are then refused")
     p.add_argument("--start", choices=("any", "controller", "now"), default="any",
                    help="start the clock on the first peer heartbeat (any, default), on an "
                         "onboard controller's, or now")
@@ -65,20 +57,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",
                    help="bank of the loiter after the 3 s attitude-target timeout (sets "
                         "sim.loiter_bank_deg; default: the configuration's, 20)")
-    p.add_argument("--cue-out", metavar="FILE", help="write the scenario's initial tracks "
-                                                     "(the daemon's --cue) and go on")
-    p.add_argument("--record", metavar="FILE", help="write the run's truth as JSON at the end")
-    p.add_argument("--quiet", action="store_true", help="log warnings only")
+    argtypes.add_files(p, {
+        "--cue-out": "write the scenario's initial tracks (the daemon's --cue) and go on",
+        "--record": "write the run's truth as JSON at the end"})
     return p
 
 
-def configuration(args) -> Config:
-    """The vehicle's configuration: ``--config FILE`` (or the defaults), then the flags that set
-    one of its keys (``--loiter-bank-deg``: ``sim.loiter_bank_deg``)."""
-    cfg = load_config(args.config) if args.config else config_from_dict({})
-    if args.loiter_bank_deg is not None:
-        cfg = with_overrides(cfg, {"sim.loiter_bank_deg": args.loiter_bank_deg})
-    return cfg
+FLAG_KEYS = {"loiter_bank_deg": "sim.loiter_bank_deg"}   # the flags that set a config key
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -92,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     from sim_vehicle.server import SimServer, SimSettings, StartTimeout
 
     try:
-        cfg = configuration(args)
+        cfg = argtypes.configuration(args, FLAG_KEYS)
         key = load_key(args.signing_key) if args.signing_key else None
         duration = cfg.scenario.duration_s if args.duration is None else (args.duration or None)
         settings = SimSettings(speedup=args.speedup, duration_s=duration, start=args.start,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 from pathlib import Path
@@ -10,6 +11,7 @@ import numpy as np
 import pytest
 
 from guidance import bench
+from guidance.argtypes import configuration
 from guidance.cli import build_parser, main
 from guidance.config import config_from_dict, load_config
 
@@ -258,3 +260,29 @@ def test_bench_missing_corpus_is_one_line(tmp_path, capsys):
     rc = main(["bench", "planner", "--corpus", str(tmp_path / "none.json")])
     assert rc == 2
     assert "rebuild-corpus" in _one_line(capsys.readouterr().err)
+
+
+# --------------------------------------------------------------------------- the MAVLink programs
+
+@pytest.mark.unit
+@pytest.mark.parametrize("program, config_flag, section, key, default, flag, value", [
+    ("guidance.daemon_cli", "--config", "daemon", "plan_deadline_s", 0.5, "--plan-deadline",
+     1.5),
+    ("sim_vehicle.cli", "--scenario", "sim", "loiter_bank_deg", 20.0, "--loiter-bank-deg", 25.0),
+])
+def test_a_program_flag_sets_its_config_key_over_the_file(tmp_path, program, config_flag,
+                                                          section, key, default, flag, value):
+    """The defaults, then the file's value, then the flag's over the file's (the sim's file
+    by its older flag name, --scenario)."""
+    mod = importlib.import_module(program)
+    path = tmp_path / "c.yaml"
+    path.write_text(f"{section}:\n  {key}: 0.8\n")
+    parse = mod.build_parser().parse_args
+
+    def got(*argv):
+        return getattr(getattr(configuration(parse(["--mavlink", "udp:x", *argv]),
+                                             mod.FLAG_KEYS), section), key)
+
+    assert got() == default
+    assert got(config_flag, str(path)) == 0.8
+    assert got(config_flag, str(path), flag, str(value)) == value

@@ -297,19 +297,6 @@ def test_a_plan_is_late_by_the_configured_deadline(deadline_s, late):
     assert s["plan_deadline_s"] == deadline_s and s["deadline_misses"] == 3 * late
 
 
-def test_plan_deadline_flag_sets_the_config_key(tmp_path):
-    from guidance.daemon_cli import build_parser, configuration
-
-    path = tmp_path / "c.yaml"
-    path.write_text("daemon:\n  plan_deadline_s: 0.8\n")
-    parse = build_parser().parse_args
-    assert configuration(parse(["--mavlink", "udp:x"])).daemon.plan_deadline_s == 0.5
-    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path)])) \
-        .daemon.plan_deadline_s == 0.8
-    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path),
-                                "--plan-deadline", "1.5"])).daemon.plan_deadline_s == 1.5
-
-
 def test_held_for_the_cue_it_reads_the_vehicle_and_flies_nothing_then_starts_at_release():
     cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
     link, wall = FakeLink(), Clock()

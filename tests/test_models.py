@@ -209,14 +209,21 @@ def _body(d, roll, yaw):
     return rx @ rz @ np.asarray(d, dtype=float)
 
 
+def _random_pose(rng, span_m: float) -> tuple[float, float, float, float, float]:
+    """A camera pose drawn in the order the tests always drew it: height, roll within 45 deg,
+    yaw, and the UAV's north / east within +-span_m."""
+    alt = float(rng.choice([200.0, 500.0, 1000.0]))
+    roll = rng.uniform(-math.radians(45), math.radians(45))
+    yaw = rng.uniform(-math.pi, math.pi)
+    un, ue = rng.uniform(-span_m, span_m, 2)
+    return alt, roll, yaw, float(un), float(ue)
+
+
 def test_footprint_corners_on_boundary(geo):
     rng = np.random.default_rng(11)
     tw, th = geo.tan_half_w, geo.tan_half_h
     for _ in range(200):
-        alt = float(rng.choice([200.0, 500.0, 1000.0]))
-        roll = rng.uniform(-math.radians(45), math.radians(45))
-        yaw = rng.uniform(-math.pi, math.pi)
-        un, ue = rng.uniform(-1000, 1000, 2)
+        alt, roll, yaw, un, ue = _random_pose(rng, 1000.0)
         corners = footprint_corners_ned_m(un, ue, alt, roll, yaw, tw, th)
         centroid = corners.mean(axis=0)
         for c in corners:
@@ -243,10 +250,7 @@ def test_points_in_quad_agrees_with_in_fov(geo):
     tw, th = geo.tan_half_w, geo.tan_half_h
     total_in = 0
     for _ in range(60):
-        alt = float(rng.choice([200.0, 500.0, 1000.0]))
-        roll = rng.uniform(-math.radians(45), math.radians(45))
-        yaw = rng.uniform(-math.pi, math.pi)
-        un, ue = rng.uniform(-500, 500, 2)
+        alt, roll, yaw, un, ue = _random_pose(rng, 500.0)
         corners = footprint_corners_ned_m(un, ue, alt, roll, yaw, tw, th)
         lo, hi = corners.min(axis=0), corners.max(axis=0)
         pad = 0.2 * (hi - lo)

@@ -132,16 +132,3 @@ def test_tick_and_loiter_bank_come_from_the_config(cfg):
     steep = with_overrides(cfg, {"sim.loiter_bank_deg": 35.0})         # a valid config...
     with pytest.raises(ConfigError, match=r"^sim\.loiter_bank_deg: must be <= uav\.max_bank"):
         Autopilot(steep)                                    # ...that this vehicle cannot fly
-
-
-def test_loiter_bank_flag_sets_the_config_key(tmp_path):
-    from sim_vehicle.cli import build_parser, configuration
-
-    path = tmp_path / "c.yaml"
-    path.write_text("sim:\n  loiter_bank_deg: 15\n")
-    parse = build_parser().parse_args
-    assert configuration(parse(["--mavlink", "udp:x"])).sim.loiter_bank_deg == 20.0
-    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path)])) \
-        .sim.loiter_bank_deg == 15.0
-    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path),
-                                "--loiter-bank-deg", "25"])).sim.loiter_bank_deg == 25.0

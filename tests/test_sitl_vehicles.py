@@ -211,6 +211,28 @@ def check_gone(vehicle) -> None:
     assert vehicle.ports_in_use() == []
 
 
+def loiter_trace(g: GcsSession, t_at_s: float, speed_lo: float, speed_hi: float) -> list:
+    """The trace of ``LOITER_S`` vehicle seconds of loiter after the takeoff reached the
+    altitude (at ``t_at_s``), checked: that long, within 15 m of the altitude, the airspeed
+    strictly inside (``speed_lo``, ``speed_hi``)."""
+    g.wait_vehicle_s(LOITER_S, 60)
+    trace = g.trace(since_t_s=t_at_s + 0.5)      # after the sample that showed it there
+    assert trace[-1].t_s - trace[0].t_s >= LOITER_S - 2
+    alts = [s.altitude_m for s in trace]
+    speeds = [s.airspeed_m_s for s in trace]
+    assert min(alts) > ALTITUDE_M - 15 and max(alts) < ALTITUDE_M + 15, (min(alts), max(alts))
+    assert min(speeds) > speed_lo and max(speeds) < speed_hi, (min(speeds), max(speeds))
+    return trace
+
+
+def pose_links_then_rtl(vehicle, sysid: int) -> None:
+    """The camera's and the daemon's links both carry the pose; then RTL, and it is taken."""
+    for url in (vehicle.pose_url, vehicle.daemon_url):
+        assert probe_link(url, sysid) == {"ATTITUDE", "GLOBAL_POSITION_INT"}, url
+    vehicle.rtl()
+    assert vehicle.mode_name() == "RTL"
+
+
 @pytest.mark.scenario
 def test_arduplane_takeoff_loiter_rtl(tmp_path):
     wall0 = time.monotonic()
@@ -222,20 +244,10 @@ def test_arduplane_takeoff_loiter_rtl(tmp_path):
                                cruise_m_s=20)
         g = plane.gcs
         assert g.get_param("FLTMODE_CH") == 0            # RC channel 8 selects no mode
-        g.wait_vehicle_s(LOITER_S, 60)
-        trace = g.trace(since_t_s=t_at_s + 0.5)      # after the sample that showed it there
-        assert trace[-1].t_s - trace[0].t_s >= LOITER_S - 2
-        alts = [s.altitude_m for s in trace]
-        speeds = [s.airspeed_m_s for s in trace]
-        assert min(alts) > ALTITUDE_M - 15 and max(alts) < ALTITUDE_M + 15, (min(alts), max(alts))
-        assert min(speeds) > 16 - 2 and max(speeds) < 25 + 2, (min(speeds), max(speeds))
+        trace = loiter_trace(g, t_at_s, 16 - 2, 25 + 2)
         assert all(s.armed for s in trace)
         assert trace[-1].energy_wh > 0
-        sysid = g.target_system
-        assert probe_link(plane.pose_url, sysid) == {"ATTITUDE", "GLOBAL_POSITION_INT"}
-        assert probe_link(plane.daemon_url, sysid) == {"ATTITUDE", "GLOBAL_POSITION_INT"}
-        plane.rtl()
-        assert plane.mode_name() == "RTL"
+        pose_links_then_rtl(plane, g.target_system)
     finally:
         plane.stop()
     check_gone(plane)
@@ -252,25 +264,12 @@ def test_px4_takeoff_loiter_rtl(tmp_path):
         airspeed_min = g.get_param("FW_AIRSPD_MIN")
         airspeed_max = g.get_param("FW_AIRSPD_MAX")
         t_at_s = vehicle.takeoff(ALTITUDE_M)
-        g.wait_vehicle_s(LOITER_S, 60)
-        trace = g.trace(since_t_s=t_at_s + 0.5)      # after the sample that showed it there
-        assert trace[-1].t_s - trace[0].t_s >= LOITER_S - 2
-        alts = [s.altitude_m for s in trace]
-        speeds = [s.airspeed_m_s for s in trace]
-        assert min(alts) > ALTITUDE_M - 15 and max(alts) < ALTITUDE_M + 15, (min(alts), max(alts))
         # it loiters near FW_AIRSPD_MIN (10 m/s), below FW_AIRSPD_TRIM (15)
-        assert min(speeds) > airspeed_min - 2.5 and max(speeds) < airspeed_max + 2, \
-            (min(speeds), max(speeds))
+        trace = loiter_trace(g, t_at_s, airspeed_min - 2.5, airspeed_max + 2)
         modes = {px4.mode_name(s.custom_mode) for s in trace}
         assert all(s.armed for s in trace) and modes == {"LOITER"}, modes
         assert not any(math.isnan(s.roll_rad) for s in trace)
-        # the camera's link (payload, 14030 + N) carries the pose
-        assert probe_link(vehicle.pose_url, vehicle.system_id) == {"ATTITUDE",
-                                                                   "GLOBAL_POSITION_INT"}
-        assert probe_link(vehicle.daemon_url, vehicle.system_id) == {"ATTITUDE",
-                                                                     "GLOBAL_POSITION_INT"}
-        vehicle.rtl()
-        assert vehicle.mode_name() == "RTL"
+        pose_links_then_rtl(vehicle, vehicle.system_id)   # camera's: payload, 14030 + N
     finally:
         vehicle.stop()
     check_gone(vehicle)

@@ -30,7 +30,6 @@ import logging
 import time
 from pathlib import Path
 
-from bridge.codec import MSG_ID
 from guidance.sitl_vehicles.gcs import GcsSession
 from guidance.sitl_vehicles.launcher import (
     SitlVehicle,
@@ -88,19 +87,8 @@ class ArduPlaneSitl(SitlVehicle):
         self.speedup = speedup
         self.home = home
         self.tcp_ports = serial_ports(instance)
-
-    # ---- URLs ---------------------------------------------------------------------------
-    @property
-    def gcs_url(self) -> str:
-        return f"tcp:127.0.0.1:{self.tcp_ports[0]}"
-
-    @property
-    def daemon_url(self) -> str:
-        return f"tcp:127.0.0.1:{self.tcp_ports[1]}"
-
-    @property
-    def pose_url(self) -> str:
-        return f"tcp:127.0.0.1:{self.tcp_ports[2]}"
+        self.gcs_url, self.daemon_url, self.pose_url = (f"tcp:127.0.0.1:{port}"
+                                                        for port in self.tcp_ports)
 
     @property
     def wall_backstop_factor(self) -> float:
@@ -133,17 +121,9 @@ class ArduPlaneSitl(SitlVehicle):
                                        f"({self.log_tail()})")
             time.sleep(0.1)
         self.gcs.start(connect_backstop_s)
-        self.gcs.wait_until(lambda s: s.system_id is not None and s.t_s is not None, 30,
-                            connect_backstop_s, "a HEARTBEAT and a timestamped message")
-        for name, hz in STREAMS_HZ.items():
-            self.gcs.set_message_interval(MSG_ID[name], hz)
+        self.gcs.ready(STREAMS_HZ, 30, connect_backstop_s)
 
     # ---- flight -------------------------------------------------------------------------
-    def _gcs(self) -> GcsSession:
-        if self.gcs is None:
-            raise SitlVehicleError("arduplane: not started (call start() first)")
-        return self.gcs
-
     def _backstop(self, vehicle_s: float) -> float:
         return 30.0 + vehicle_s * self.wall_backstop_factor
 

@@ -78,12 +78,16 @@ class SitlVehicle:
     """The common interface: one autopilot process, its GCS session and its URLs.
 
     Subclasses set ``tcp_ports``/``udp_ports`` (the ports this instance binds, checked free
-    before start and after stop), implement ``_command()``/``_env()`` and the flight methods.
+    before start and after stop) and the three URLs, implement ``_command()``/``_env()`` and
+    the flight methods.
     """
 
     name = "sitl"
     tcp_ports: tuple[int, ...] = ()
     udp_ports: tuple[int, ...] = ()
+    gcs_url: str         # where this launcher's GcsSession connects (pymavlink URLs, all three)
+    daemon_url: str      # where the guidance daemon connects
+    pose_url: str        # where a camera process reads the vehicle's pose
 
     def __init__(self, workdir: Path | str, instance: int):
         if not isinstance(instance, int) or not 0 <= instance <= 9:
@@ -95,15 +99,11 @@ class SitlVehicle:
         self._log_file = None
 
     # ---- the interface ------------------------------------------------------------------
-    @property
-    def daemon_url(self) -> str:
-        """Where the guidance daemon connects (a pymavlink URL)."""
-        raise NotImplementedError
-
-    @property
-    def pose_url(self) -> str:
-        """Where a camera process reads the vehicle's pose (a pymavlink URL)."""
-        raise NotImplementedError
+    def _gcs(self):
+        """The GCS session (a ``GcsSession``), or ``SitlVehicleError`` before ``start``."""
+        if self.gcs is None:
+            raise SitlVehicleError(f"{self.name}: not started (call start() first)")
+        return self.gcs
 
     def takeoff(self, altitude_m: float, **kw) -> float:
         """Take off and loiter near ``altitude_m`` above home; the vehicle time (s) it got there."""

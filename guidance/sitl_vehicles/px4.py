@@ -36,7 +36,6 @@ import os
 import shutil
 from pathlib import Path
 
-from bridge.codec import MSG_ID
 from guidance.sitl_vehicles.gcs import GcsSession
 from guidance.sitl_vehicles.launcher import SitlVehicle, SitlVehicleError, require_file
 
@@ -128,22 +127,13 @@ class Px4Sitl(SitlVehicle):
         self.ports = link_ports(instance)
         self.udp_ports = tuple(self.ports[k] for k in ("gcs_local", "onboard_local",
                                                         "payload_local", "gimbal_local"))
+        self.gcs_url = f"udpout:127.0.0.1:{self.ports['gcs_local']}"
+        self.daemon_url = f"udpin:127.0.0.1:{self.ports['onboard_remote']}"
+        self.pose_url = f"udpin:127.0.0.1:{self.ports['payload_remote']}"
 
     @property
     def system_id(self) -> int:
         return self.instance + 1
-
-    @property
-    def gcs_url(self) -> str:
-        return f"udpout:127.0.0.1:{self.ports['gcs_local']}"
-
-    @property
-    def daemon_url(self) -> str:
-        return f"udpin:127.0.0.1:{self.ports['onboard_remote']}"
-
-    @property
-    def pose_url(self) -> str:
-        return f"udpin:127.0.0.1:{self.ports['payload_remote']}"
 
     def _backstop(self, vehicle_s: float) -> float:
         return 30.0 + vehicle_s * 3.0 / self.speed_factor
@@ -190,17 +180,9 @@ class Px4Sitl(SitlVehicle):
         super().start()
         self.gcs = GcsSession(self.gcs_url, heartbeat_hz=2.0, alive=self.alive,
                               name=f"px4-{self.instance}").start(connect_backstop_s)
-        self.gcs.wait_until(lambda s: s.system_id is not None and s.t_s is not None, 60,
-                            connect_backstop_s, "a HEARTBEAT and a timestamped message")
-        for name, hz in GCS_STREAMS_HZ.items():
-            self.gcs.set_message_interval(MSG_ID[name], hz)
+        self.gcs.ready(GCS_STREAMS_HZ, 60, connect_backstop_s)
 
     # ---- flight -------------------------------------------------------------------------
-    def _gcs(self) -> GcsSession:
-        if self.gcs is None:
-            raise SitlVehicleError("px4: not started (call start() first)")
-        return self.gcs
-
     def mode_name(self) -> str | None:
         return mode_name(self._gcs().state().custom_mode)
 
