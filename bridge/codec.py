@@ -30,9 +30,11 @@ from bridge.commands import (
     CommandAck,
     CommandInt,
     CommandLong,
+    DataStreamRequest,
     decode_command_ack,
     decode_command_int,
     decode_command_long,
+    decode_request_data_stream,
     decode_set_attitude_target,
     encode_attitude_target,
     encode_autopilot_version,
@@ -43,6 +45,7 @@ from bridge.commands import (
     encode_mission_ack,
     encode_mission_count,
     encode_param_value,
+    encode_request_data_stream,
     encode_request_message,
     encode_set_message_interval,
 )
@@ -143,6 +146,7 @@ __all__ = [  # the codec's one namespace: from bridge import codec; codec.encode
     "encode_command_long", "encode_command_int", "encode_change_altitude", "encode_command_ack",
     "encode_set_message_interval", "encode_request_message", "encode_autopilot_version",
     "encode_param_value", "encode_mission_count", "encode_mission_ack",
+    "DataStreamRequest", "decode_request_data_stream", "encode_request_data_stream",
     "DECODERS", "decode",
 ]
 
@@ -161,6 +165,7 @@ DECODERS: dict[str, Callable] = {
     "COMMAND_LONG": decode_command_long,
     "COMMAND_INT": decode_command_int,
     "COMMAND_ACK": decode_command_ack,
+    "REQUEST_DATA_STREAM": decode_request_data_stream,
     "GPS_GLOBAL_ORIGIN": decode_gps_global_origin,
     "DETECTION_FRAME": decode_detection_frame,
     "DETECTION": decode_detection,

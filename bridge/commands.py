@@ -1,7 +1,8 @@
 """Commands of common.xml and their answers, as typed values with units in their names.
 
-SET_ATTITUDE_TARGET, COMMAND_LONG, COMMAND_INT and COMMAND_ACK decoded and encoded; the
-commands built on them (change altitude, set message interval, request message); and what a
+SET_ATTITUDE_TARGET, COMMAND_LONG, COMMAND_INT, COMMAND_ACK and REQUEST_DATA_STREAM (what
+MAVProxy asks an ArduPilot for its stream rates with) decoded and encoded; the commands built on
+them (change altitude, set message interval, request message); and what a
 vehicle answers a ground station with (AUTOPILOT_VERSION, PARAM_VALUE, MISSION_COUNT,
 MISSION_ACK). The rules are ``bridge.codec``'s, which re-exports them all.
 """
@@ -87,6 +88,18 @@ class CommandAck:
     target_component: int
 
 
+@dataclass(frozen=True)
+class DataStreamRequest:
+    """REQUEST_DATA_STREAM: a MAV_DATA_STREAM group at ``rate_hz``, or stopped (``start``
+    false)."""
+
+    target_system: int
+    target_component: int
+    stream_id: int
+    rate_hz: int
+    start: bool
+
+
 # ---- decoders -------------------------------------------------------------------------------
 def decode_set_attitude_target(msg) -> AttitudeTarget:
     mt = "SET_ATTITUDE_TARGET"
@@ -124,6 +137,11 @@ def decode_command_int(msg) -> CommandInt:
 def decode_command_ack(msg) -> CommandAck:
     return CommandAck(msg.command, msg.result, msg.progress, msg.result_param2,
                       msg.target_system, msg.target_component)
+
+
+def decode_request_data_stream(msg) -> DataStreamRequest:
+    return DataStreamRequest(msg.target_system, msg.target_component, msg.req_stream_id,
+                             msg.req_message_rate, msg.start_stop == 1)
 
 
 # ---- encoders -------------------------------------------------------------------------------
@@ -197,6 +215,12 @@ def encode_set_message_interval(target_system: int, target_component: int, msg_i
 def encode_request_message(target_system: int, target_component: int, msg_id: int):
     return encode_command_long(target_system, target_component, MAV_CMD_REQUEST_MESSAGE,
                                (msg_id,))
+
+
+def encode_request_data_stream(target_system: int, target_component: int, stream_id: int,
+                               rate_hz: int, start: bool = True):
+    return mavlink.MAVLink_request_data_stream_message(target_system, target_component,
+                                                       stream_id, rate_hz, int(start))
 
 
 def encode_autopilot_version(capabilities: int, flight_sw_version: int = 0, vendor_id: int = 0,

@@ -5,9 +5,10 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt`` (``sim.vehic
 
 1. telemetry that is due at ``t`` (state at ``t``): HEARTBEAT 1 Hz, ATTITUDE 20 Hz,
    GLOBAL_POSITION_INT and LOCAL_POSITION_NED 10 Hz, VFR_HUD 4 Hz, SYS_STATUS 1 Hz,
-   BATTERY_STATUS 2 Hz, SYSTEM_TIME 1 Hz, HOME_POSITION 0.1 Hz (rates in vehicle time, changed
-   with MAV_CMD_SET_MESSAGE_INTERVAL; the messages are built in ``sim_vehicle.streams``), on
-   every output;
+   BATTERY_STATUS 2 Hz, SYSTEM_TIME 1 Hz, HOME_POSITION 0.1 Hz (rates in vehicle time; the
+   messages are built in ``sim_vehicle.streams``), on every output, each on its own schedule:
+   MAV_CMD_SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM change the rates of the link they came
+   on only (``streams.StreamRates``), as ArduPilot's per-channel rates do;
 2. the camera frame when one is due: DETECTION_FRAME then its DETECTIONs, sent by the camera
    component (MAV_COMP_ID_CAMERA) of our system;
 3. the control for the tick (``Autopilot``: the held attitude target, or the loiter after 3 s
@@ -46,7 +47,13 @@ from bridge.signing import Signing
 from guidance.config import Config
 from guidance.models.fuel import FuelTable
 from sim_vehicle import handshakes, streams
-from sim_vehicle.streams import DEFAULT_PERIOD_US, FIRST_STREAMS, LATER_STREAMS, STREAMS_BY_ID
+from sim_vehicle.streams import (
+    DEFAULT_PERIOD_US,
+    FIRST_STREAMS,
+    LATER_STREAMS,
+    STREAMS_BY_ID,
+    StreamRates,
+)
 from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, SimWorld
 
 log = logging.getLogger("sim-vehicle")
@@ -120,8 +127,6 @@ class SimServer:
         self.origin = fields.GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg,
                                       cfg.origin.alt_amsl_m)
         self.counters = SimCounters()
-        self.period_us = dict(DEFAULT_PERIOD_US)
-        self.next_due_us = {name: 0 for name in self.period_us}
         self.links: list[Link] = []
         self.cameras: list[Link] = []
         self.params = handshakes.param_table(SYSID, cfg.uav, settings.attitude_timeout_s,
@@ -148,6 +153,7 @@ class SimServer:
                 sign = Signing(signing_key) if signing_key is not None else None
                 self.cameras.append(Link(u, source_system=SYSID,
                                          source_component=codec.MAV_COMP_ID_CAMERA, signing=sign))
+        self.rates = {link: StreamRates() for link in self.links}   # each link's own schedule
         if not self.cameras:
             log.warning("no outgoing URL: camera frames go out as the autopilot component")
 
@@ -158,7 +164,7 @@ class SimServer:
     def run(self) -> None:
         """Fly until ``duration_s`` of vehicle time or ``stop()``."""
         self.world.warm_up()
-        for name in self.period_us:
+        for name in DEFAULT_PERIOD_US:
             self._telemetry(name, 0.0)
         gc.collect()
         gc.freeze()                  # what exists now stays out of the collector's pauses
@@ -272,13 +278,17 @@ class SimServer:
                      "loitering" if ap.loitering else "guided")
 
     def _send_due(self, names, tick_us: int, t: float) -> None:
+        """Each stream due on a link's schedule, to that link (built once a tick); the camera's
+        heartbeat with the primary link's."""
         for name in names:
-            period = self.period_us[name]
-            if period is not None and tick_us >= self.next_due_us[name]:
-                self._send_all(self._telemetry(name, t))
-                nxt = self.next_due_us[name] + period
-                self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
-                if name == "HEARTBEAT" and self.cameras:
+            msgs = None
+            for link in self.links:
+                if not self.rates[link].due(name, tick_us):
+                    continue
+                msgs = msgs or self._telemetry(name, t)
+                for m in msgs:
+                    link.send(m)
+                if name == "HEARTBEAT" and link is self.links[0] and self.cameras:
                     self._send_camera([streams.camera_heartbeat()])
 
     def _telemetry(self, name: str, t: float) -> list:
@@ -332,6 +342,12 @@ class SimServer:
         elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             _bump(self.counters.handshakes, mtype)
             self._reply(link, handshakes.param_replies(msg, mtype, self.params))
+        elif mtype == "REQUEST_DATA_STREAM":              # no answer, as ArduPilot gives none
+            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1) and \
+                    self.rates[link].set_data_stream(value.stream_id, value.rate_hz, value.start):
+                _bump(self.counters.handshakes, mtype)
+            else:
+                _bump(self.counters.ignored, mtype)
         elif mtype in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
             _bump(self.counters.handshakes, mtype)
             self._reply(link, handshakes.mission_replies(msg, mtype, src))
@@ -356,12 +372,7 @@ class SimServer:
         elif cmd.command == codec.MAV_CMD_SET_MESSAGE_INTERVAL:
             name, interval_us = STREAMS_BY_ID.get(_int(p[0])), p[1]
             if name is not None and math.isfinite(interval_us):
-                if interval_us < 0:
-                    self.period_us[name] = None
-                elif interval_us == 0:
-                    self.period_us[name] = DEFAULT_PERIOD_US[name]
-                else:
-                    self.period_us[name] = max(round(interval_us), 20_000)   # at most 50 Hz
+                self.rates[link].set_interval(name, interval_us)     # this link's rate only
                 res = codec.MAV_RESULT_ACCEPTED
         elif cmd.command == codec.MAV_CMD_DO_SET_MODE:
             mode = {codec.ARDUPLANE_MODE_GUIDED: GUIDED,

@@ -1,9 +1,12 @@
 """The sim vehicle's telemetry: which messages it streams, how often, and each one built from
 the world's state at a tick (``sim_vehicle.server`` decides when and sends them).
 
-Default periods are the SPEC's ("Vehicle to daemon"), in microseconds of vehicle time; a peer
-changes them with MAV_CMD_SET_MESSAGE_INTERVAL. The heartbeats say what an ArduPlane in GUIDED
-(or LOITER) says, and the camera component's what a MAVLink camera says.
+Default periods are the SPEC's ("Vehicle to daemon"), in microseconds of vehicle time. Each link
+has its own schedule (``StreamRates``), as ArduPilot keeps one per MAVLink channel: a peer changes
+the rates of the link it asked on only, with MAV_CMD_SET_MESSAGE_INTERVAL (one message) or
+REQUEST_DATA_STREAM (ArduPlane's groups, ``DATA_STREAMS``), so a ground station on ``--out`` that
+turns a stream off turns it off for itself, not for the daemon. The heartbeats say what an
+ArduPlane in GUIDED (or LOITER) says, and the camera component's what a MAVLink camera says.
 """
 
 from __future__ import annotations
@@ -22,6 +25,59 @@ DEFAULT_PERIOD_US = {
 FIRST_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED")            # sent before the frame
 LATER_STREAMS = tuple(n for n in DEFAULT_PERIOD_US if n not in FIRST_STREAMS)
 STREAMS_BY_ID = {codec.MSG_ID[name]: name for name in DEFAULT_PERIOD_US}
+MIN_PERIOD_US = 20_000                                        # at most 50 Hz, the tick rate
+# REQUEST_DATA_STREAM's groups (MAV_DATA_STREAM) and the messages here that ArduPlane files in
+# them; MAV_DATA_STREAM_ALL (0) is all of them. HEARTBEAT and HOME_POSITION are in none.
+MAV_DATA_STREAM_ALL = 0
+DATA_STREAMS = {
+    2: ("SYS_STATUS",),                                       # EXTENDED_STATUS
+    6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),         # POSITION
+    10: ("ATTITUDE",),                                        # EXTRA1
+    11: ("VFR_HUD",),                                         # EXTRA2
+    12: ("SYSTEM_TIME", "BATTERY_STATUS"),                    # EXTRA3
+}
+
+
+class StreamRates:
+    """One link's telemetry schedule: each stream's period (None: stopped) and when it is next
+    due, in microseconds of vehicle time. Pure: the server asks ``due`` every tick."""
+
+    def __init__(self):
+        self.period_us: dict[str, int | None] = dict(DEFAULT_PERIOD_US)
+        self.next_due_us = {name: 0 for name in DEFAULT_PERIOD_US}
+
+    def set_interval(self, name: str, interval_us: float) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: -1 (any negative) stops ``name``, 0 restores its
+        default, else every ``interval_us`` (at most 50 Hz)."""
+        if interval_us < 0:
+            self.period_us[name] = None
+        elif interval_us == 0:
+            self.period_us[name] = DEFAULT_PERIOD_US[name]
+        else:
+            self.period_us[name] = max(round(interval_us), MIN_PERIOD_US)
+
+    def set_data_stream(self, stream_id: int, rate_hz: int, start: bool) -> bool:
+        """REQUEST_DATA_STREAM: the group's messages at ``rate_hz`` (capped at 50 Hz), stopped
+        with ``start`` false or a rate of 0, as ArduPilot does; False for a group with none of
+        our messages."""
+        names = (tuple(n for group in DATA_STREAMS.values() for n in group)
+                 if stream_id == MAV_DATA_STREAM_ALL else DATA_STREAMS.get(stream_id))
+        if not names:
+            return False
+        for name in names:
+            self.period_us[name] = (max(round(1e6 / rate_hz), MIN_PERIOD_US)
+                                    if start and rate_hz > 0 else None)
+        return True
+
+    def due(self, name: str, tick_us: int) -> bool:
+        """True if ``name`` is due at ``tick_us`` (then its next time is set): on the grid of
+        its period, or a period from now after a late tick."""
+        period = self.period_us[name]
+        if period is None or tick_us < self.next_due_us[name]:
+            return False
+        nxt = self.next_due_us[name] + period
+        self.next_due_us[name] = nxt if nxt > tick_us else tick_us + period
+        return True
 
 
 def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
