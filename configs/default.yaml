@@ -76,3 +76,10 @@ origin:
 daemon:
   plan_deadline_s: 0.5          # ours: vehicle seconds a plan may take after the instant it
                                 #   answers before it counts as late (guidance --plan-deadline)
+  position_max_age_s: 1.0       # ours: vehicle seconds a position may be old and be planned
+                                #   from (10 samples at 10 Hz); older: GLOBAL_POSITION_INT for
+                                #   a stale LOCAL_POSITION_NED, with neither no commands
+  attitude_max_age_s: 1.0       # ours: the same for ATTITUDE's roll (no substitute)
+  airspeed_max_age_s: 1.0       # ours: the same for VFR_HUD's airspeed (the ground speed then)
+  camera_max_age_s: 6.0         # ours: three frames at 2 s (keep it above the camera's
+                                #   frame period); an older frame is not used

@@ -167,6 +167,11 @@ class OriginConfig(_Section):
 class DaemonConfig(_Section):
     SECTION: ClassVar[str] = "daemon"
     plan_deadline_s: float = _f(0.5, added=True, lo=0.0, lo_open=True)
+    # the freshness rule (guidance.freshness): vehicle seconds an input may be old and be used
+    position_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    attitude_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    airspeed_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    camera_max_age_s: float = _f(6.0, added=True, lo=0.0, lo_open=True, hi=600.0)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,8 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   (``guidance.vehicle_state``: its own frame, measured airspeed and height above home; a
   sample older than the instant predicted to it with the model) and the tracks predicted to
   it; ``guidance.plan_ledger`` records it and how late it was;
+- the freshness rule (``guidance.freshness``, limits ``daemon.*_max_age_s``): with no fresh
+  position no plans and no commands, until the first plan made once one is fresh again;
 - SET_ATTITUDE_TARGET at 10 Hz of vehicle time on the plan's grid, and the speed and height
   commands when due (``guidance.command_schedule``); who holds speed and height is the
   profile's (``bridge.profiles``): ArduPlane's TECS, or on PX4 the daemon's own loops
@@ -47,11 +49,12 @@ from bridge.clock import Silence, VehicleClock, VehicleRate
 from guidance.command_schedule import CommandSchedule
 from guidance.controller import GuidanceController
 from guidance.daemon_settings import DaemonCounters, DaemonSettings
+from guidance.freshness import MaxAges
 from guidance.handover import Handover
 from guidance.models.kinematics import uav_step
 from guidance.plan_ledger import PlanLedger
 from guidance.speed_height import SpeedHeightController
-from guidance.vehicle_state import VehicleState
+from guidance.vehicle_state import FEEDS, VehicleState
 
 log = logging.getLogger("guidance")
 
@@ -77,7 +80,10 @@ class Daemon:
         self.handover = Handover.for_profile(p, set_mode=st.set_mode)
         self.speed_height = SpeedHeightController() if p.speed_height == "daemon" else None
         o = cfg.origin
-        self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m))
+        self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m),
+                                    MaxAges.from_config(cfg.daemon))
+        self._position_lost = False
+        self._commands_from_s = -math.inf     # no setpoints from a plan this old or older
         self.assembler = detections.FrameAssembler()
         self.counters = DaemonCounters()
         self.schedule = CommandSchedule(1.0 / st.command_rate_hz,
@@ -175,21 +181,9 @@ class Daemon:
         if mtype == "HEARTBEAT":
             if msg.get_srcComponent() == self.settings.target_component:
                 self._on_vehicle_heartbeat(value)
-        elif mtype == "LOCAL_POSITION_NED":
-            v.on_local(self._timeline(value.time_boot_s), value)
-        elif mtype == "GLOBAL_POSITION_INT":
-            v.on_global(self._timeline(value.time_boot_s), value)
-        elif mtype == "ATTITUDE":
-            v.on_attitude(self._timeline(value.time_boot_s), value)
-        elif mtype == "VFR_HUD":
-            if self.clock.now_s is not None:
-                v.on_vfr_hud(self.clock.now_s, value)
-        elif mtype == "GPS_GLOBAL_ORIGIN":
-            v.on_origin(value)
-        elif mtype == "HOME_POSITION":
-            v.on_home(value)
-        elif mtype == "BATTERY_STATUS":
-            v.on_battery(value)
+        elif mtype in FEEDS:                  # unstamped ones at the newest time
+            v.feed(mtype, value, self._timeline(value.time_boot_s) if mtype in STAMPED
+                   else self.clock.now_s)
         elif mtype == "COMMAND_ACK":
             key = f"{value.command}:{value.result}"
             self.counters.acks[key] = self.counters.acks.get(key, 0) + 1
@@ -205,9 +199,12 @@ class Daemon:
             self._on_frame_part(value)
         if not self.ctl.started and not self.hold and v.latest is not None:
             self._start_mission(v.latest.t_s)
-        for note in v.notes:
-            log.warning(note) if "no LOCAL_POSITION_NED" in note else log.info(note)
-        v.notes.clear()
+        self._say_notes()
+
+    def _say_notes(self) -> None:
+        for note in self.vehicle.notes:
+            (log.warning if note.warning else log.info)(note)
+        self.vehicle.notes.clear()
 
     def _timeline(self, boot_s: float) -> float:
         return boot_s + self._boot_zero_s
@@ -286,6 +283,8 @@ class Daemon:
         if done is None or done.t_s is None or not self.ctl.started:
             return
         self.counters.frames += 1
+        if not self.vehicle.take_frame(done.t_s, self.clock.now_s):
+            return                                       # older than the camera limit
         if not self.ctl.add_frame(done.to_tracker_frame(done.t_s)):
             self.counters.frames_rejected += 1
             log.info("tracker rejected the frame at t=%.2f s: %s", done.t_s,
@@ -312,14 +311,28 @@ class Daemon:
                 log.info("t=%.2f s: %d plan instant(s) passed without telemetry; planning "
                          "for %.2f s", now, skipped, self.ctl.next_plan_s)
             self._sample(now)
-            self._maybe_plan(now)
-            self._command(now)
+            if self._position_fresh(now):
+                self._maybe_plan(now)
+                self._command(now)
             self._finish_latencies()
             if now >= self._next_status_s:
                 self._status(now)
         if self.silence.fresh:                 # streams asked for before the mission, too
             self._modes_and_rates(self.clock.now_s)
         self._heartbeat(wall)
+
+    def _position_fresh(self, now: float) -> bool:
+        """The freshness rule at ``now``; False while no position is fresh (no plans and no
+        commands then, and commands again only from a plan made after it is back)."""
+        self.vehicle.check(now)
+        self._say_notes()
+        lost = self.vehicle.position_lost
+        if lost != self._position_lost:
+            self._position_lost = lost
+            self._event(now, "position stale" if lost else "position fresh")
+            if lost:                             # plans until now were made before the loss
+                self._commands_from_s = now
+        return not lost
 
     def _frame_wait_over(self, t_s: float, now: float) -> bool:
         return not self.ctl.wait_for(t_s) or now >= t_s + self.settings.frame_wait_s
@@ -370,7 +383,7 @@ class Daemon:
                      p["t_s"], p["latency_s"] - self.ledger.deadline_s, p["ms"])
 
     def _command(self, now: float) -> None:
-        if self.ctl.plan is None:
+        if self.ctl.plan is None or self.ctl.plan.t_s <= self._commands_from_s:
             return
         tau = self.schedule.tick_due(now, self.ctl.next_plan_s)
         if tau is not None:
@@ -389,7 +402,8 @@ class Daemon:
         target = round(self.ctl.planned_speed_at(tau), 1)   # the airspeed this step ends at
         pitch, thrust = 0.0, 0.0                         # not read under type_mask 198
         if self.speed_height is not None:
-            pitch, thrust = self._speed_height_loop(tau, bank, target)
+            pitch, thrust = self.speed_height.step_on(self.vehicle, tau, sched.loop_dt(tau), bank,
+                                                      target, self.cfg.scenario.altitude_m)
             if pitch is None:
                 return                                   # no fresh airspeed and height
         msg = codec.encode_attitude_target(
@@ -402,7 +416,10 @@ class Daemon:
                 self._stream_since_s = tau
         sched.sent(tau, bank)
         if tau >= self._next_flight_s:
-            self._record_flight(tau, bank, target)
+            self._next_flight_s = tau + FLIGHT_EVERY_S
+            self.flight.append(self.vehicle.flight_row(
+                tau, boot_s=tau - self._boot_zero_s, commanding=self.handover.commanding,
+                bank_cmd_rad=bank, airspeed_cmd_m_s=target))
         if not ho.commanding:
             return
         p = self.profile
@@ -412,27 +429,6 @@ class Daemon:
         if p.altitude_command and sched.height_due(tau):
             self._send_long(p.change_altitude(st.target_system, st.target_component,
                                               self.cfg.scenario.altitude_m))
-
-    def _speed_height_loop(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float):
-        """(pitch_rad, thrust_norm) from the daemon's own loops, or (None, None) without a
-        fresh measured airspeed and height."""
-        v = self.vehicle
-        airspeed, height, climb, roll = (v.airspeed_or_ground_m_s(tau), v.height_m(tau),
-                                         v.climb_m_s(tau), v.roll_rad(tau))
-        if airspeed is None or height is None:
-            return None, None
-        return self.speed_height.step(self.schedule.loop_dt(tau), airspeed, height, climb or 0.0,
-                                      bank_rad if roll is None else roll, airspeed_cmd_m_s,
-                                      self.cfg.scenario.altitude_m)
-
-    def _record_flight(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float) -> None:
-        v = self.vehicle
-        self._next_flight_s = tau + FLIGHT_EVERY_S
-        self.flight.append({"t_s": tau, "boot_s": tau - self._boot_zero_s,
-                            "commanding": self.handover.commanding, "bank_cmd_rad": bank_rad,
-                            "airspeed_cmd_m_s": airspeed_cmd_m_s, "roll_rad": v.roll_rad(tau),
-                            "airspeed_m_s": v.airspeed_m_s(tau), "height_m": v.height_m(tau),
-                            "energy_wh": v.energy_wh, "power_w": v.power_w})
 
     def _send_long(self, msg) -> None:
         if self.link.send(msg):
@@ -490,6 +486,8 @@ class Daemon:
             "signing": None if (s := self.link.signing_counters()) is None else asdict(s),
             "handover": self.handover.snapshot(),
             "position_source": self.vehicle.source,
+            "freshness": {**self.vehicle.freshness.snapshot(),
+                          "old_frames": self.vehicle.old_frames},
             **asdict(self.counters),
         }
 

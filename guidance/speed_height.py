@@ -114,6 +114,19 @@ class SpeedHeightController:
         self.thrust_i_norm = self.pitch_i_rad = self.speed_rate_m_s2 = 0.0
         self.last_airspeed_m_s = None
 
+    def step_on(self, vehicle, t_s: float, dt_s: float, bank_cmd_rad: float,
+                airspeed_cmd_m_s: float, altitude_cmd_m: float):
+        """``step`` on what ``vehicle`` (a ``guidance.vehicle_state.VehicleState``) measures at
+        ``t_s``: (None, None) without a fresh airspeed (or ground speed) and height; the
+        commanded bank stands in for a stale roll, no climb rate for zero."""
+        v = vehicle
+        airspeed, height, climb, roll = (v.airspeed_or_ground_m_s(t_s), v.height_m(t_s),
+                                         v.climb_m_s(t_s), v.roll_rad(t_s))
+        if airspeed is None or height is None:
+            return None, None
+        return self.step(dt_s, airspeed, height, climb or 0.0,
+                         bank_cmd_rad if roll is None else roll, airspeed_cmd_m_s, altitude_cmd_m)
+
     def step(self, dt_s, airspeed_m_s, altitude_m, climb_rate_m_s, bank_rad, airspeed_cmd_m_s,
              altitude_cmd_m) -> tuple[float, float]:
         """One control step of ``dt_s`` seconds; returns ``(pitch_rad, thrust_norm)``."""

@@ -43,8 +43,9 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "sim": (("sim_vehicle",), ("shared", "bridge")),
     # the guidance daemon and its pieces: what flies on a real vehicle, without the simulator
     "flight": (("guidance.controller", "guidance.command_schedule", "guidance.speed_height",
-                "guidance.handover", "guidance.vehicle_state", "guidance.daemon",
-                "guidance.daemon_cli", "guidance.daemon_settings", "guidance.plan_ledger"),
+                "guidance.handover", "guidance.vehicle_state", "guidance.freshness",
+                "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
+                "guidance.plan_ledger"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",
