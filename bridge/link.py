@@ -22,9 +22,24 @@ truncated frame is dropped at the end of its datagram instead of swallowing the 
 datagram's frame, and bytes from two senders are never spliced. A UDP source that splits
 frames across datagrams (a raw serial-to-UDP bridge) needs ``udp_framing="stream"``.
 
-``udp:HOST:PORT`` / ``udpin:`` listen (and can send only once a peer has sent, then to every
-peer heard); ``udpout:`` sends; ``tcp:``/``tcpin:`` and serial devices work as in mavutil.
-In-process links with no socket (``bridge.loopback``) run on a ``ChannelPort``, read as UDP is.
+``udp:HOST:PORT`` / ``udpin:`` listen, and answer only addresses they chose (``reply_to``);
+``udpout:`` sends; ``tcp:``/``tcpin:`` and serial devices work as in mavutil. In-process links
+with no socket (``bridge.loopback``) run on a ``ChannelPort``, read as UDP is.
+
+Who a listening UDP link answers: pymavlink's ``mavudp`` sends every frame to every address
+that ever sent it a datagram (its ``clients``, kept for ever: 4,000 after a port scan), which
+makes the stream an amplifier and a capture point for anyone who can reach the port. Here the
+link reads the datagrams itself and ``clients`` holds only what ``reply_to`` chose:
+
+- ``"senders"`` (the default): each address that sent a frame the link accepted (signed, with
+  signing on), at most ``MAX_PEERS``, the one heard least recently making room. Junk, frames
+  refused by signing and other systems' frames make no one a peer; a peer that talks (an
+  accepted frame within ``PEER_SILENT_S``) is never pushed out by newcomers.
+- ``"vehicle"`` (the daemon): one address, the vehicle's: where the first accepted autopilot
+  HEARTBEAT (``Heartbeat.is_vehicle``; signed, with signing on) came from. Another address
+  takes over only after the chosen one has sent nothing accepted for ``PEER_SILENT_S`` of the
+  link's clock (a vehicle rebooted on a new port), so a forged heartbeat cannot steal a
+  vehicle that is talking.
 """
 
 from __future__ import annotations
@@ -42,8 +57,12 @@ from pymavlink import mavutil
 
 from bridge.dialect import fovtrack
 from bridge.signing import Signing, SigningCounters
+from bridge.telemetry import decode_heartbeat
 
 SIGNATURE_REFUSED = "Invalid signature"   # pymavlink's BAD_DATA reason when signing refuses
+REPLY_TO = ("senders", "vehicle")
+MAX_PEERS = 8                    # addresses a listening link answers with reply_to="senders"
+PEER_SILENT_S = 5.0              # ... the vehicle's address is held while it talks this often
 
 
 class _MAVLink(fovtrack.MAVLink):
@@ -89,6 +108,14 @@ class LinkCounters:
 
     def snapshot(self) -> dict:
         return asdict(self)
+
+
+def _recv_from(sock) -> tuple[bytes, tuple | None]:
+    """One datagram and its sender, or (b"", None) when none is waiting (mavudp's reading)."""
+    try:
+        return sock.recvfrom(mavutil.UDP_MAX_PACKET_LEN)
+    except (BlockingIOError, ConnectionRefusedError):
+        return b"", None
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -138,13 +165,15 @@ class Link:
     ``tlog``: a path or binary file; every message received (not BAD_DATA) and sent is
     written as a standard .tlog record (big-endian uint64 UNIX microseconds + the frame), which
     pymavlink's tools (mavlogdump.py) read.
+    ``reply_to``: on a listening UDP link, whom to answer: ``"senders"`` or ``"vehicle"`` (see
+    the module).
     """
 
     def __init__(self, url: str, *, source_system: int, source_component: int,
                  target_system: int | None = None, signing: Signing | None = None,
                  tlog: str | Path | BinaryIO | None = None, drop_not_for_us: bool = True,
                  udp_framing: str = "datagram", clock: Callable[[], float] = time.monotonic,
-                 wall_clock: Callable[[], float] = time.time):
+                 wall_clock: Callable[[], float] = time.time, reply_to: str = "senders"):
         if not isinstance(url, str) or not url:
             raise ValueError(f"a MAVLink connection string is required, got {url!r}")
         for name, v in (("source_system", source_system), ("source_component", source_component)):
@@ -154,6 +183,8 @@ class Link:
             raise ValueError(f"target_system must be 1..255 or None, got {target_system}")
         if udp_framing not in ("datagram", "stream"):
             raise ValueError(f"udp_framing must be 'datagram' or 'stream', got {udp_framing!r}")
+        if reply_to not in REPLY_TO:
+            raise ValueError(f"reply_to must be 'senders' or 'vehicle', got {reply_to!r}")
         self.url = url
         self.source_system = source_system
         self.source_component = source_component
@@ -171,15 +202,14 @@ class Link:
         conn.WIRE_PROTOCOL_VERSION = fovtrack.WIRE_PROTOCOL_VERSION
         conn.first_byte = False       # keep auto_mavlink_version from replacing conn.mav
         self._conn = conn
+        self._listening = isinstance(conn, mavutil.mavudp) and conn.udp_server
         self._datagrams = isinstance(conn, (mavutil.mavudp, ChannelPort)) \
             and udp_framing == "datagram"
+        self.reply_to = reply_to
+        self._peers: dict = {}        # address answered -> link clock when last accepted from
         self.signing = signing
         if signing is not None:
-            conn.setup_signing(signing.key, sign_outgoing=signing.sign_outgoing,
-                               allow_unsigned_callback=signing.allow_unsigned,
-                               initial_timestamp=signing.initial_timestamp(),
-                               link_id=signing.link_id)
-            signing.bind(mav.signing)
+            mav.signing = signing.install()     # the process's session, this link's id
         self._tlog_owned = isinstance(tlog, (str, Path))
         self._tlog = open(tlog, "wb") if self._tlog_owned else tlog
 
@@ -202,9 +232,11 @@ class Link:
         polled = False
         while True:
             while self._pending:
-                msg = self._pending.popleft()
+                msg, addr = self._pending.popleft()
                 if self._accept(msg):
                     self.counters.accepted += 1
+                    if addr is not None:
+                        self._heard(msg, addr)
                     return msg
             if self.signing is not None:
                 self.signing.tick()
@@ -221,22 +253,28 @@ class Link:
     def _read(self) -> bool:
         """Move what the transport has into ``_pending``; True if anything was read."""
         conn = self._conn
+        addr = None
         try:
-            if not self._datagrams:
+            if self._listening:
+                data, addr = _recv_from(conn.port)
+                if addr is None:
+                    return False
+            elif not self._datagrams:
                 msg = conn.recv_msg()           # mavutil's own loop, post_message included
                 if msg is None:
                     return False
-                self._pending.append(msg)
+                self._pending.append((msg, None))
                 return True
-            data = conn.recv()
+            else:
+                data = conn.recv()
         except OSError as e:
             self.counters.io_errors += 1
             self.counters.last_bad_reason = f"socket: {e}"
             return False
         if not data:
-            return False
+            return addr is not None             # an empty datagram: read, nothing in it
         msgs = conn.mav.parse_buffer(data) or []
-        if conn.mav.buf_len() > 0:
+        if self._datagrams and conn.mav.buf_len() > 0:
             # the datagram ended inside a frame: drop the piece (pymavlink's parser state,
             # reset as its own parse_char does when the buffer empties)
             self.counters.truncated += 1
@@ -245,8 +283,31 @@ class Link:
             conn.mav.expected_length = fovtrack.HEADER_LEN_V1 + 2
         for msg in msgs:
             conn.post_message(msg)              # mavutil's bookkeeping: seq loss, link_id
-            self._pending.append(msg)
+            self._pending.append((msg, addr))
         return True
+
+    def _heard(self, msg, addr) -> None:
+        """An accepted frame from ``addr`` on a listening link: is it (still) a peer?"""
+        now = self._clock()
+        peers = self._peers
+        if addr in peers:
+            peers[addr] = now
+            return
+        if self.signing is not None and not msg.get_signed():
+            return                              # unsigned frames let through choose no one
+        if self.reply_to == "vehicle":
+            if msg.get_type() != "HEARTBEAT" or not decode_heartbeat(msg).is_vehicle:
+                return
+            if any(now - t < PEER_SILENT_S for t in peers.values()):
+                return                          # the chosen vehicle is talking: held
+            peers.clear()
+        elif len(peers) >= MAX_PEERS:
+            oldest = min(peers, key=peers.get)
+            if now - peers[oldest] < PEER_SILENT_S:
+                return                          # full of peers that talk: no room
+            del peers[oldest]
+        peers[addr] = now
+        self._conn.clients = set(peers)         # what mavudp.write sends to
 
     def _accept(self, msg) -> bool:
         c = self.counters
@@ -292,11 +353,13 @@ class Link:
 
     @property
     def peer_known(self) -> bool:
-        """False on a listening UDP link that no one has sent to yet."""
-        conn = self._conn
-        if isinstance(conn, mavutil.mavudp) and conn.udp_server:
-            return bool(conn.clients)
-        return True
+        """False on a listening UDP link that has chosen no one to answer yet."""
+        return bool(self._peers) if self._listening else True
+
+    @property
+    def answered(self) -> list:
+        """The addresses a listening UDP link answers (``reply_to``); [] on other links."""
+        return list(self._peers)
 
     # ---- the rest -------------------------------------------------------------------------
     def _log(self, msg) -> None:

@@ -23,6 +23,16 @@ Timestamp: 48 bits of 10 us units since 2015-01-01 00:00 UTC. pymavlink adds one
 frame sent and raises it to the newest timestamp received; a receiver refuses a new stream
 more than 60 s behind its own. A quiet link falls behind wall time, so ``tick()`` raises it
 to wall time every ``bump_period_s`` (10 s, as MAVProxy does).
+
+One state per process, not per link (``SigningSession``): the MAVLink 2 signing rule is that a
+stream's timestamps only go up, a stream being (link id, system, component) as the frame
+carries it, whichever link it arrives on. pymavlink keeps that table (``stream_timestamps``)
+and the outgoing timestamp in each connection's own ``MAVLinkSigning``, so a process with two
+links under one key accepted on link B every signed frame captured on link A (a replay the
+per-link tables cannot see). ``SigningSession(key).signing()`` gives each link of the process
+its ``Signing`` (its own link id, 0, 1, 2, ..., its policy and counters) over the one table
+and the one outgoing timestamp, as ArduPilot keeps one table for all its channels. A
+``Signing`` made on its own has a session of its own (one link).
 """
 
 from __future__ import annotations
@@ -90,22 +100,86 @@ class SigningCounters:
     timestamp_bumps: int         # ours: times tick() raised the timestamp to wall time
 
 
+def _check_key(key: bytes) -> bytes:
+    if not isinstance(key, bytes) or len(key) != KEY_LEN:
+        raise SigningKeyError(f"signing key must be {KEY_LEN} bytes, got "
+                              f"{len(key) if isinstance(key, bytes) else type(key).__name__}")
+    return key
+
+
+class SigningSession:
+    """One key's signing state for every link of a process: the outgoing timestamp and the
+    newest timestamp accepted per stream (link id, system, component).
+
+    ``signing(**policy)`` makes the ``Signing`` of the process's next link (link ids 0, 1, ...
+    in that order); ``policy`` is ``Signing``'s keywords but the key and link id.
+    """
+
+    def __init__(self, key: bytes, *, wall_clock: Callable[[], float] = time.time):
+        self.key = _check_key(key)
+        self.timestamp = 0                   # the next frame sent on any link carries it + 1
+        self.stream_timestamps: dict[tuple[int, int, int], int] = {}
+        self._wall_clock = wall_clock
+        self._next_link_id = 0
+
+    @classmethod
+    def from_file(cls, path: str | Path, **kw) -> SigningSession:
+        return cls(load_key(path), **kw)
+
+    def signing(self, **policy) -> Signing:
+        if self._next_link_id > 255:
+            raise ValueError("a signing session has link ids 0..255: no more links")
+        link_id, self._next_link_id = self._next_link_id, self._next_link_id + 1
+        return Signing(self.key, link_id=link_id, session=self,
+                       wall_clock=policy.pop("wall_clock", self._wall_clock), **policy)
+
+
+class LinkSigningState:
+    """What pymavlink's parser and packer read as ``mav.signing`` (its ``MAVLinkSigning``), for
+    one link: the key, the link id, the policy callback and the counters are the link's; the
+    timestamp and the stream table are the session's."""
+
+    def __init__(self, session: SigningSession, link_id: int, sign_outgoing: bool,
+                 allow_unsigned_callback: Callable):
+        self._session = session
+        self.secret_key = session.key
+        self.link_id = link_id
+        self.sign_outgoing = sign_outgoing
+        self.allow_unsigned_callback = allow_unsigned_callback
+        self.stream_timestamps = session.stream_timestamps      # the one table, shared
+        self.sig_count = self.badsig_count = self.goodsig_count = 0
+        self.unsigned_count = self.reject_count = 0
+
+    @property
+    def timestamp(self) -> int:
+        return self._session.timestamp
+
+    @timestamp.setter
+    def timestamp(self, value: int) -> None:
+        self._session.timestamp = value
+
+
 class Signing:
     """Signing for one link: pass to ``Link(..., signing=...)``, which installs it.
 
-    ``wall_clock`` (UNIX seconds) is injected for tests; signing is the one place where the
-    link needs wall time, because peers compare timestamps against theirs.
+    ``session``: the process's ``SigningSession`` (better made with ``session.signing()``);
+    None: a session of its own. ``wall_clock`` (UNIX seconds) is injected for tests; signing
+    is the one place where the link needs wall time, because peers compare timestamps against
+    theirs.
     """
 
     def __init__(self, key: bytes, *, sign_outgoing: bool = True,
                  allow_unsigned_ids: frozenset[int] = ALLOW_UNSIGNED_ARDUPILOT,
                  link_id: int = 0, bump_period_s: float = BUMP_PERIOD_S,
-                 wall_clock: Callable[[], float] = time.time):
-        if not isinstance(key, bytes) or len(key) != KEY_LEN:
-            raise SigningKeyError(f"signing key must be {KEY_LEN} bytes, got "
-                                  f"{len(key) if isinstance(key, bytes) else type(key).__name__}")
+                 wall_clock: Callable[[], float] = time.time,
+                 session: SigningSession | None = None):
+        _check_key(key)
         if not 0 <= link_id <= 255:
             raise ValueError(f"link_id must be 0..255, got {link_id}")
+        if session is not None and session.key != key:
+            raise SigningKeyError("a link's signing key must be its session's")
+        self.session = session if session is not None else SigningSession(key,
+                                                                            wall_clock=wall_clock)
         self.key = key
         self.sign_outgoing = sign_outgoing
         self.allow_unsigned_ids = frozenset(allow_unsigned_ids)
@@ -126,8 +200,18 @@ class Signing:
     def initial_timestamp(self) -> int:
         return wall_timestamp(self._wall_clock())
 
+    def install(self) -> LinkSigningState:
+        """The link's ``mav.signing`` (``Link`` sets it): the session's timestamp raised to
+        wall time, as pymavlink's ``setup_signing`` starts it."""
+        session = self.session
+        session.timestamp = max(session.timestamp, self.initial_timestamp())
+        state = LinkSigningState(session, self.link_id, self.sign_outgoing,
+                                 self.allow_unsigned)
+        self.bind(state)
+        return state
+
     def bind(self, state) -> None:
-        """Called by the link once pymavlink's ``setup_signing`` has run on it."""
+        """Start counting on ``state`` (the link's ``mav.signing``)."""
         self._state = state
         self._badsig_seen = state.badsig_count
         self._last_bump_s = self._wall_clock()

@@ -15,7 +15,7 @@ import sys
 import time
 
 from bridge import codec
-from bridge.signing import Signing, SigningKeyError
+from bridge.signing import SigningKeyError, SigningSession
 from guidance import argtypes
 from guidance.argtypes import EXIT_BAD_INPUT
 from guidance.config import ConfigError
@@ -99,7 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         cfg = argtypes.configuration(args, FLAG_KEYS)
-        signing = Signing.from_file(args.signing_key) if args.signing_key else None
+        # one signing state for both links: a frame heard on one is a replay on the other
+        session = SigningSession.from_file(args.signing_key) if args.signing_key else None
         # with --wait-cue the cue comes once the daemon listens (the camera places the targets
         # when it is ready): until then a diffuse prior and no mission
         waiting = args.wait_cue is not None
@@ -114,13 +115,14 @@ def main(argv: list[str] | None = None) -> int:
         daemon.warm_up()
         daemon.link = link = Link(args.mavlink, source_system=args.sysid,
                                   source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
-                                  target_system=args.target_system, signing=signing,
-                                  tlog=args.tlog)
+                                  target_system=args.target_system,
+                                  signing=session and session.signing(), tlog=args.tlog,
+                                  reply_to="vehicle")
         camera = None if not args.camera else Link(
             args.camera, source_system=args.sysid,
             source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
             target_system=args.target_system,
-            signing=Signing.from_file(args.signing_key) if args.signing_key else None)
+            signing=session and session.signing())
         daemon.camera_link = camera
     except (ConfigError, CueError, SigningKeyError, LinkError, OSError) as e:
         print(f"guidance: {e}", file=sys.stderr)

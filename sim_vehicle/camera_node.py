@@ -49,7 +49,7 @@ from pathlib import Path
 
 from bridge import codec, detections
 from bridge.fields import MAX_ALT_AMSL_M, MIN_ALT_AMSL_M, FieldError, ranged
-from bridge.signing import Signing, SigningKeyError, load_key
+from bridge.signing import SigningKeyError, SigningSession, load_key
 from guidance import argtypes
 from guidance.argtypes import json_safe
 from guidance.config import ConfigError
@@ -86,8 +86,10 @@ class CameraNode:
         # bridge.link imports) picks its default dialect from it when first imported
         from bridge.link import Link
 
-        def signing():
-            return None if signing_key is None else Signing(signing_key)
+        session = None if signing_key is None else SigningSession(signing_key)
+
+        def signing():          # one signing state for both links (bridge.signing)
+            return None if session is None else session.signing()
 
         self.core = CameraCore(cfg, seed, duration_s)
         self.core.warm_up()

@@ -21,7 +21,8 @@ COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED). Ground-station h
 PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small read-only parameter table, the
 mission protocol with an empty mission (``sim_vehicle.handshakes``). A field that is NaN or out
 of range (``bridge.fields.FieldError``) drops its message and is counted; with a signing key,
-the links drop and count unsigned and badly signed frames.
+the links drop and count unsigned and badly signed frames, and share one signing state
+(``bridge.signing.SigningSession``): a signed frame heard on one link is a replay on all.
 
 Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
 arrives (a daemon or a ground station), so a slow-starting daemon does not miss the start of
@@ -43,7 +44,7 @@ from pathlib import Path
 
 from bridge import codec, detections, fields, profiles
 from bridge.link import Link
-from bridge.signing import Signing
+from bridge.signing import SigningSession
 from guidance.config import Config
 from guidance.models.fuel import FuelTable
 from sim_vehicle import handshakes, streams
@@ -142,17 +143,19 @@ class SimServer:
         self.started_wall: float | None = None
         self.flying_wall_s: float | None = None
         self.cameras += cameras
+        # one signing state for all our links: a frame accepted on one is a replay on another
+        session = SigningSession(signing_key) if signing_key is not None else None
         for u in (url, *outs):
             if isinstance(u, Link):           # already open (an in-process bridge.loopback)
                 self.links.append(u)
                 continue
-            sign = Signing(signing_key) if signing_key is not None else None
             self.links.append(Link(u, source_system=SYSID,
-                                   source_component=codec.MAV_COMP_ID_AUTOPILOT1, signing=sign))
+                                   source_component=codec.MAV_COMP_ID_AUTOPILOT1,
+                                   signing=session and session.signing()))
             if _outgoing(u):
-                sign = Signing(signing_key) if signing_key is not None else None
                 self.cameras.append(Link(u, source_system=SYSID,
-                                         source_component=codec.MAV_COMP_ID_CAMERA, signing=sign))
+                                         source_component=codec.MAV_COMP_ID_CAMERA,
+                                         signing=session and session.signing()))
         self.rates = {link: StreamRates() for link in self.links}   # each link's own schedule
         if not self.cameras:
             log.warning("no outgoing URL: camera frames go out as the autopilot component")
