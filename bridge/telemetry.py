@@ -340,10 +340,15 @@ def _remaining_wire(mt: str, remaining_pct: float | None) -> int:
 
 
 def encode_sys_status(voltage_v: float | None, current_a: float | None,
-                      remaining_pct: float | None, sensors: int = 0):
+                      remaining_pct: float | None, present: int = 0, enabled: int | None = None,
+                      health: int | None = None):
+    """``present``, ``enabled``, ``health``: MAV_SYS_STATUS_* bits (enabled and health default
+    to the present ones)."""
     mt = "SYS_STATUS"
+    enabled = present if enabled is None else enabled
+    health = present if health is None else health
     return mavlink.MAVLink_sys_status_message(
-        sensors, sensors, sensors, 0,
+        present, enabled, health, 0,
         UINT16_MAX if voltage_v is None
         else int_ranged(mt, "voltage_battery", voltage_v * 1e3, 0, UINT16_MAX - 1),  # V -> mV
         -1 if current_a is None
@@ -353,8 +358,10 @@ def encode_sys_status(voltage_v: float | None, current_a: float | None,
 
 def encode_battery_status(energy_consumed_wh: float | None, current_a: float | None,
                           consumed_mah: float | None, voltage_v: float | None,
-                          remaining_pct: float | None = None, battery_id: int = 0):
-    """Pack voltage in cell 0, the other cells unused (common.xml's rule for unknown cells).
+                          remaining_pct: float | None = None, battery_id: int = 0,
+                          charge_state: int = 0):
+    """Pack voltage in cell 0, the other cells unused (common.xml's rule for unknown cells);
+    ``charge_state`` a MAV_BATTERY_CHARGE_STATE (0: undefined).
 
     Energy is sent in whole hJ: a resolution of 1/36 Wh, 0.03% of a 400 s run's 11 Wh.
     """
@@ -371,7 +378,15 @@ def encode_battery_status(energy_consumed_wh: float | None, current_a: float | N
         else int_ranged(mt, "current_consumed", consumed_mah, 0, INT32_MAX),           # mAh
         -1 if energy_consumed_wh is None
         else int_ranged(mt, "energy_consumed", energy_consumed_wh * 36.0, 0, INT32_MAX),  # hJ
-        _remaining_wire(mt, remaining_pct))
+        _remaining_wire(mt, remaining_pct), charge_state=charge_state)
+
+
+def encode_statustext(severity: int, text: str):
+    """A STATUSTEXT of one chunk: ``text`` (ASCII, at most 50 characters), a MAV_SEVERITY."""
+    data = text.encode("ascii")
+    if len(data) > 50:
+        raise FieldError("STATUSTEXT", "text", text, "longer than 50 characters")
+    return mavlink.MAVLink_statustext_message(severity, data)
 
 
 def encode_system_time(time_unix_s: float | None, time_boot_s: float):

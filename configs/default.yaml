@@ -67,6 +67,13 @@ sim:
                                 #   ATTITUDE needs <= 0.05); divides step_s and frame_period_s
   loiter_bank_deg: 20.0         # ours: sim-vehicle's loiter after the 3 s attitude-target
                                 #   timeout; <= uav.max_bank_deg (sim-vehicle --loiter-bank-deg)
+  battery_low_pct: 20.0         # ours: sim-vehicle's battery is low below this % remaining
+                                #   (BATTERY_STATUS charge_state LOW, a STATUSTEXT), as
+                                #   ArduPlane's BATT_LOW_MAH; 0: never
+  battery_critical_pct: 10.0    # ours: ... critical below this: RTL (ArduPlane's BATT_CRT_MAH
+                                #   with BATT_FS_CRT_ACT = RTL); 0: never. The 5 Ah pack lasts
+                                #   about 2,400 s, so missions up to about 1,900 s never see
+                                #   either level
 
 origin:
   lat_deg: 39.0                 # SPEC: geodetic origin of the local NED frame

@@ -153,6 +153,14 @@ class SimConfig(_Section):
     physics_dt_s: float = _f(2.0, lo=0.0, lo_open=True)
     vehicle_dt_s: float = _f(0.02, added=True, lo=0.0, lo_open=True, hi=0.05)
     loiter_bank_deg: float = _f(20.0, added=True, lo=0.0, hi=60.0)
+    battery_low_pct: float = _f(20.0, added=True, lo=0.0, hi=100.0)        # 0: no low level
+    battery_critical_pct: float = _f(10.0, added=True, lo=0.0, hi=100.0)   # 0: no failsafe
+
+    def _check_rules(self) -> None:
+        if self.battery_low_pct and self.battery_low_pct < self.battery_critical_pct:
+            raise ConfigError(
+                f"sim.battery_low_pct: must be >= sim.battery_critical_pct "
+                f"({self.battery_critical_pct}) or 0, got {self.battery_low_pct}")
 
 
 @dataclass(frozen=True)

@@ -11,15 +11,17 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt`` (``sim.vehic
    on only (``streams.StreamRates``), as ArduPilot's per-channel rates do;
 2. the camera frame when one is due: DETECTION_FRAME then its DETECTIONs, sent by the camera
    component (MAV_COMP_ID_CAMERA) of our system;
-3. the control for the tick (``Autopilot``: the held attitude target, or the loiter after 3 s
-   without one) and the step.
+3. the battery's level (a STATUSTEXT when it goes low or critical; on critical the
+   ``Autopilot`` goes RTL), the control for the tick (``Autopilot``: the held attitude target,
+   the loiter after 3 s without one, or RTL) and the step.
 
 Commands from any output are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG with a COMMAND_ACK
 for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTERVAL,
-DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
-COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED). Ground-station handshakes:
-PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small read-only parameter table, the
-mission protocol with an empty mission (``sim_vehicle.handshakes``). A field that is NaN or out
+DO_SET_MODE to GUIDED, LOITER or RTL, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED,
+COMPONENT_ARM_DISARM; COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED).
+Ground-station handshakes: PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small
+read-only parameter table, the mission protocol with an empty mission
+(``sim_vehicle.handshakes``). A field that is NaN or out
 of range (``bridge.fields.FieldError``) drops its message and is counted; with a signing key,
 the links drop and count unsigned and badly signed frames, and share one signing state
 (``bridge.signing.SigningSession``): a signed frame heard on one link is a replay on all.
@@ -55,7 +57,7 @@ from sim_vehicle.streams import (
     STREAMS_BY_ID,
     StreamRates,
 )
-from sim_vehicle.vehicle import GUIDED, LOITER, Autopilot, SimWorld
+from sim_vehicle.vehicle import CRITICAL, GUIDED, LOITER, RTL, Autopilot, SimWorld
 
 log = logging.getLogger("sim-vehicle")
 
@@ -260,7 +262,8 @@ class SimServer:
                                          "targets": w.targets.tolist()})
         if w.tick % self._record_every_ticks == 0:
             self.record["path"].append([t, w.uav.north_m, w.uav.east_m])
-        accel, bank, changed = ap.control(t, w.uav.speed_m_s, w.dt_s)
+        self._battery(ap.on_battery(w.battery.remaining_pct), t)
+        accel, bank, changed = ap.control(t, w.uav.speed_m_s, w.dt_s, uav=w.uav)
         if changed:
             if ap.loitering:
                 why = "LOITER mode" if ap.mode == LOITER else \
@@ -278,7 +281,21 @@ class SimServer:
             self._last_progress_s = w.t_s
             log.info("t=%.0f s: energy %.2f Wh, observed %s %%, %s", w.t_s,
                      w.battery.energy_wh, ", ".join(f"{p:.0f}" for p in w.observed_pct),
-                     "loitering" if ap.loitering else "guided")
+                     "RTL" if ap.mode == RTL else "loitering" if ap.loitering else "guided")
+
+    def _battery(self, level: str | None, t: float) -> None:
+        """Say a new battery level (as ArduPilot's battery monitor does), and the RTL."""
+        if level is None:
+            return
+        b = self.world.battery
+        text = f"Battery 1 is {level.lower()} {b.voltage_v:.2f}V used {b.consumed_mah:.0f} mAh"
+        log.warning("t=%.2f s: %s", t, text)
+        msgs = [codec.encode_statustext(codec.MAV_SEVERITY_WARNING, text)]
+        if level == CRITICAL and self.autopilot.mode == RTL:
+            log.warning("t=%.2f s: battery failsafe: mode RTL", t)
+            msgs.append(codec.encode_statustext(codec.MAV_SEVERITY_CRITICAL,
+                                                "Battery failsafe: mode RTL"))
+        self._send_all(msgs)
 
     def _send_due(self, names, tick_us: int, t: float) -> None:
         """Each stream due on a link's schedule, to that link (built once a tick); the camera's
@@ -296,7 +313,7 @@ class SimServer:
 
     def _telemetry(self, name: str, t: float) -> list:
         return streams.telemetry(name, self.world, self.origin, self.autopilot.mode,
-                                 self._throttle, t)
+                                 self._throttle, t, self.autopilot.battery_level)
 
     def _send_heartbeats(self) -> None:
         self._send_all([streams.heartbeat(self.autopilot.mode)])
@@ -378,11 +395,13 @@ class SimServer:
                 self.rates[link].set_interval(name, interval_us)     # this link's rate only
                 res = codec.MAV_RESULT_ACCEPTED
         elif cmd.command == codec.MAV_CMD_DO_SET_MODE:
-            mode = {codec.ARDUPLANE_MODE_GUIDED: GUIDED,
-                    codec.ARDUPLANE_MODE_LOITER: LOITER}.get(_int(p[1]))
+            mode = {codec.ARDUPLANE_MODE_GUIDED: GUIDED, codec.ARDUPLANE_MODE_LOITER: LOITER,
+                    codec.ARDUPLANE_MODE_RTL: RTL}.get(_int(p[1]))
             if mode is not None and _int(p[0]) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 if mode != self.autopilot.mode:
                     log.info("t=%.2f s: mode %s", self.world.t_s, mode)
+                if mode == RTL:
+                    self.autopilot.enter_rtl()
                 self.autopilot.mode = mode
                 if mode == GUIDED:
                     self.autopilot.last_target_s = self.world.t_s

@@ -6,7 +6,14 @@ has its own schedule (``StreamRates``), as ArduPilot keeps one per MAVLink chann
 the rates of the link it asked on only, with MAV_CMD_SET_MESSAGE_INTERVAL (one message) or
 REQUEST_DATA_STREAM (ArduPlane's groups, ``DATA_STREAMS``), so a ground station on ``--out`` that
 turns a stream off turns it off for itself, not for the daemon. The heartbeats say what an
-ArduPlane in GUIDED (or LOITER) says, and the camera component's what a MAVLink camera says.
+ArduPlane in GUIDED (or LOITER, or RTL) says, and the camera component's what a MAVLink camera
+says.
+
+SYS_STATUS says which sensors and controls the sim has (``SENSORS``: all present, enabled and
+healthy, the battery unhealthy once low, as ArduPilot clears it on a battery failsafe), and
+the geofence healthy but absent: ArduPilot's "not breached" default, which MAVProxy reads (it
+says "fence breach" on a SYS_STATUS whose geofence health bit is clear, fence or none).
+BATTERY_STATUS carries the battery's level as its charge_state.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from __future__ import annotations
 import math
 
 from bridge import codec, fields
-from sim_vehicle.vehicle import GUIDED, SimWorld
+from sim_vehicle.vehicle import CRITICAL, GUIDED, LOW, OK, RTL, SimWorld
 
 # Telemetry and its default period in microseconds of vehicle time (SPEC, "Vehicle to daemon")
 DEFAULT_PERIOD_US = {
@@ -36,6 +43,26 @@ DATA_STREAMS = {
     11: ("VFR_HUD",),                                         # EXTRA2
     12: ("SYSTEM_TIME", "BATTERY_STATUS"),                    # EXTRA3
 }
+# SYS_STATUS: what the sim has (its truth stands for every sensor), present and enabled
+SENSORS = (codec.MAV_SYS_STATUS_SENSOR_3D_GYRO | codec.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | codec.MAV_SYS_STATUS_SENSOR_3D_MAG | codec.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+           | codec.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | codec.MAV_SYS_STATUS_SENSOR_GPS
+           | codec.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+           | codec.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+           | codec.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+           | codec.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | codec.MAV_SYS_STATUS_AHRS
+           | codec.MAV_SYS_STATUS_SENSOR_BATTERY)
+CHARGE_STATE = {OK: codec.MAV_BATTERY_CHARGE_STATE_OK, LOW: codec.MAV_BATTERY_CHARGE_STATE_LOW,
+                CRITICAL: codec.MAV_BATTERY_CHARGE_STATE_CRITICAL}
+
+
+def sensor_health(battery_level: str) -> int:
+    """SYS_STATUS health bits: every sensor of ``SENSORS`` but a low or critical battery, and
+    the geofence's (see the module)."""
+    health = SENSORS | codec.MAV_SYS_STATUS_GEOFENCE
+    if battery_level != OK:
+        health &= ~codec.MAV_SYS_STATUS_SENSOR_BATTERY
+    return health
 
 
 class StreamRates:
@@ -81,9 +108,9 @@ class StreamRates:
 
 
 def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
-              throttle_norm: float, t: float) -> list:
+              throttle_norm: float, t: float, battery_level: str = OK) -> list:
     """The messages of stream ``name`` at vehicle time ``t``: the world's state, the autopilot's
-    ``mode`` (HEARTBEAT) and the throttle VFR_HUD reports."""
+    ``mode`` (HEARTBEAT), the throttle VFR_HUD reports and the battery's level."""
     u = w.uav
     alt_amsl = origin.alt_amsl_m + w.altitude_m
     vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(u.heading_rad)
@@ -106,10 +133,12 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
         return [codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s, hdg_deg, throttle_norm,
                                      alt_amsl, 0.0)]
     if name == "SYS_STATUS":
-        return [codec.encode_sys_status(b.voltage_v, b.current_a, b.remaining_pct)]
+        return [codec.encode_sys_status(b.voltage_v, b.current_a, b.remaining_pct, SENSORS,
+                                        SENSORS, sensor_health(battery_level))]
     if name == "BATTERY_STATUS":
         return [codec.encode_battery_status(b.energy_wh, b.current_a, b.consumed_mah,
-                                            b.voltage_v, b.remaining_pct)]
+                                            b.voltage_v, b.remaining_pct,
+                                            charge_state=CHARGE_STATE[battery_level])]
     if name == "SYSTEM_TIME":
         return [codec.encode_system_time(None, t)]
     if name == "HOME_POSITION":
@@ -120,8 +149,9 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
 
 
 def heartbeat(mode: str):
-    """The vehicle's HEARTBEAT: a fixed wing ArduPlane, armed, in GUIDED or LOITER."""
-    custom = codec.ARDUPLANE_MODE_GUIDED if mode == GUIDED else codec.ARDUPLANE_MODE_LOITER
+    """The vehicle's HEARTBEAT: a fixed wing ArduPlane, armed, in GUIDED, LOITER or RTL."""
+    custom = codec.ARDUPLANE_MODE_GUIDED if mode == GUIDED else \
+        codec.ARDUPLANE_MODE_RTL if mode == RTL else codec.ARDUPLANE_MODE_LOITER
     base = (codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | codec.MAV_MODE_FLAG_SAFETY_ARMED
             | codec.MAV_MODE_FLAG_GUIDED_ENABLED)
     return codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING,

@@ -25,6 +25,13 @@ none), through a dead time ``speed_delay_s`` and a first-order response of time 
 steps, wings level and in +-25 deg reversals: delay 0.55-0.7 s, time constant 4.1-5.1 s).
 The world flies at the scenario's altitude; MAV_CMD_GUIDED_CHANGE_ALTITUDE to that height is
 accepted, to another refused (this sim has no height dynamics).
+
+Battery failsafe, as ArduPlane's (BATT_LOW_MAH / BATT_CRT_MAH with BATT_FS_CRT_ACT = RTL, in
+percent of the pack here: ``sim.battery_low_pct``, ``sim.battery_critical_pct``): the level
+(``OK``, ``LOW``, ``CRITICAL``) only goes down, once below each threshold of charge remaining;
+on ``CRITICAL`` the autopilot switches to RTL: it flies home (the local origin) at up to the
+loiter's bank and circles there, and no longer takes attitude targets (GUIDED again, from a
+ground station, is obeyed; the failsafe does not trigger twice).
 """
 
 from __future__ import annotations
@@ -48,6 +55,9 @@ DEFAULT_SLEW_M_S2 = 10.0               # ArduPlane's slew when CHANGE_SPEED give
 ALTITUDE_TOL_M = 1.0                   # CHANGE_ALTITUDE accepted this close to the world's
 PACK_VOLTAGE_V = 14.8                  # 4S LiPo, nominal, held fixed (SPEC)
 PACK_CAPACITY_MAH = 5000.0
+GRAVITY_M_S2 = 9.80665
+RTL_FULL_BANK_ERR_RAD = math.pi / 4    # RTL: the loiter's bank from this heading error on
+OK, LOW, CRITICAL = "OK", "LOW", "CRITICAL"      # battery levels, in the order they come
 
 
 @dataclass
@@ -147,7 +157,31 @@ class SimWorld:
         return [float(100.0 * d / max(self.frames, 1)) for d in self.detections]
 
 
-GUIDED, LOITER = "GUIDED", "LOITER"
+GUIDED, LOITER, RTL = "GUIDED", "LOITER", "RTL"
+
+
+def battery_level(remaining_pct: float, low_pct: float, critical_pct: float) -> str:
+    """The level a charge is at: below a threshold (0: none) is that level."""
+    if remaining_pct < critical_pct:
+        return CRITICAL
+    if remaining_pct < low_pct:
+        return LOW
+    return OK
+
+
+def rtl_bank_rad(uav, loiter_bank_rad: float) -> float:
+    """RTL's bank: towards home (the local origin), proportional to the heading error and at
+    most the loiter's; within two loiter radii of home, the loiter's (a circle about it).
+
+    r = V^2 / (g tan(phi)); err = wrap(atan2(-east, -north) - heading);
+    bank = phi clip(err / RTL_FULL_BANK_ERR_RAD, -1, 1).
+    """
+    radius_m = uav.speed_m_s ** 2 / (GRAVITY_M_S2 * math.tan(loiter_bank_rad)) \
+        if loiter_bank_rad > 0 else 0.0
+    if math.hypot(uav.north_m, uav.east_m) <= 2.0 * radius_m:
+        return loiter_bank_rad
+    err = math.remainder(math.atan2(-uav.east_m, -uav.north_m) - uav.heading_rad, 2 * math.pi)
+    return loiter_bank_rad * min(max(err / RTL_FULL_BANK_ERR_RAD, -1.0), 1.0)
 
 
 @dataclass
@@ -172,6 +206,7 @@ class Autopilot:
     targets_accepted: int = 0
     targets_ignored: int = 0           # while in LOITER mode
     throttle_offered: int = 0          # targets that asked for their thrust (never taken)
+    battery_level: str = OK            # OK, LOW or CRITICAL: only ever goes down
 
     def __post_init__(self):
         c = self.cfg
@@ -225,8 +260,32 @@ class Autopilot:
         a_max = self.cfg.uav.max_accel_m_s2
         return min(max((delayed - speed_m_s) / self.speed_tau_s, -a_max), a_max)
 
-    def control(self, t_s: float, speed_m_s: float, dt_s: float) -> tuple[float, float, bool]:
-        """(accel_m_s2, bank_rad, entered_or_left_loiter) for the tick [t_s, t_s + dt_s)."""
+    def on_battery(self, remaining_pct: float) -> str | None:
+        """The battery's charge at a tick: the new level if it went down (on CRITICAL with a
+        critical level set: mode RTL), else None."""
+        s = self.cfg.sim
+        level = battery_level(remaining_pct, s.battery_low_pct, s.battery_critical_pct)
+        if (OK, LOW, CRITICAL).index(level) <= (OK, LOW, CRITICAL).index(self.battery_level):
+            return None
+        self.battery_level = level
+        if level == CRITICAL:
+            self.enter_rtl()
+        return level
+
+    def enter_rtl(self) -> None:
+        """Mode RTL: home and a circle there (``control``)."""
+        self.mode = RTL
+        self.loitering = False
+
+    def control(self, t_s: float, speed_m_s: float, dt_s: float,
+                uav=None) -> tuple[float, float, bool]:
+        """(accel_m_s2, bank_rad, entered_or_left_loiter) for the tick [t_s, t_s + dt_s);
+        ``uav`` (its state) is needed in RTL only."""
+        if self.mode == RTL:
+            if self.speed_target_m_s is None:
+                self.speed_target_m_s = speed_m_s        # RTL holds the speed it had
+            return self._hold_speed(t_s, speed_m_s, dt_s), \
+                rtl_bank_rad(uav, self.loiter_bank_rad), False
         loiter = self.mode == LOITER or t_s - self.last_target_s > self.attitude_timeout_s
         changed = loiter != self.loitering
         if changed and loiter:
