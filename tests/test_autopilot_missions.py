@@ -129,4 +129,9 @@ def test_pilot_failsafe_and_a_frozen_autopilot(vehicle, instance, tmp_path):
     heights = [s.altitude_m for s in run.trace if s.altitude_m is not None]
     assert min(heights[len(heights) // 2:]) > 300.0                  # never near the ground
     d2 = json.loads(run.daemon_file(2, "json").read_text())["summary"]
+    print(f"\n{vehicle} faults: " + json.dumps({
+        "height_m_min_second_half": round(min(heights[len(heights) // 2:]), 1),
+        "height_m_min": round(min(heights), 1), "daemon2_commands_sent": d2["commands_sent"],
+        "daemon2_stale_events": d2["stale_events"],
+        "daemon2_deadline_misses": d2.get("deadline_misses")}))
     assert d2["commands_sent"] > 100 and d2["stale_events"] == 1
