@@ -5,10 +5,8 @@ is the loop and says why the choices below were made):
 
 - ``CameraPose``: where the camera is and how it points at one instant, in the vehicle's local
   NED frame (north, east, height above the ground plane z = 0, roll, pitch, yaw).
-- ``footprint_corners_rpy``: the ground footprint (4, 2) for any roll, pitch and yaw, by
-  cutting the frustum's four corner rays with the ground plane (the shared
-  ``guidance.models.camera.footprint_corners_ned_m`` takes no pitch). At pitch 0 the shared
-  function itself is used, so the footprint is bit for bit the bundled sim's.
+- the ground footprint at any roll, pitch and yaw is the shared camera model's
+  (``guidance.models.camera.footprint_corners_rpy``, which the daemon checks frames with).
 - ``PoseCamera``: ``sim_vehicle.world.Camera`` (one copy of its noise, detection and clutter
   models and of their random draws) with the visibility test and footprint taken at the full
   pose instead of ``scenario.altitude_m``, pitch 0 and yaw = heading.
@@ -30,22 +28,20 @@ import numpy as np
 from bridge.clock import VehicleClock
 from guidance.config import Config
 from guidance.cue import Prior
-from guidance.models.camera import footprint_corners_ned_m, in_fov
+from guidance.models.camera import (  # noqa: F401  (re-exported: the camera node's API)
+    NoFootprint,
+    body_ray_to_ned,
+    footprint_corners_rpy,
+    in_fov,
+)
 from sim_vehicle.world import Camera, make_scenario, step_targets
 
 log = logging.getLogger("camera-node")
 
-# A footprint corner ray must point at least this far below the horizon: past it the
-# footprint runs towards the horizon and its far corners mean nothing.
-MIN_RAY_DEPRESSION_RAD = math.radians(5.0)
 MAX_POSE_GAP_S = 0.2                # vehicle s between a frame instant and its pose samples
 MIN_HEIGHT_M = 10.0                 # below it (on the runway) no frames
 HEIGHT_MISMATCH_WARN_M = 5.0
 PATH_EVERY_S = 0.5                  # the record's UAV path
-
-
-class NoFootprint(ValueError):
-    """A pose whose camera does not see a bounded patch of the ground plane."""
 
 
 @dataclass(frozen=True)
@@ -69,65 +65,6 @@ class CameraPose:
     def uav_list(self) -> list[float]:
         """The record's UAV row, as the sim-vehicle's: [north, east, speed, heading, bank]."""
         return [self.north_m, self.east_m, self.speed_m_s, self.yaw_rad, self.roll_rad]
-
-
-def body_ray_to_ned(bx: float, by: float, bz: float, roll_rad: float, pitch_rad: float,
-                    yaw_rad: float) -> tuple[float, float, float]:
-    """A body-frame vector in NED: ``d = Rz(yaw)' Ry(pitch)' Rx(roll)' b``.
-
-    The exact inverse of the rotation in ``guidance.models.camera.in_fov_cs`` (NED to body,
-    ``b = Rx(roll) Ry(pitch) Rz(yaw) d``), undone step by step in reverse order.
-    """
-    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
-    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
-    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
-    y2 = cr * by - sr * bz                  # undo roll about body x
-    z2 = sr * by + cr * bz
-    x1 = cp * bx + sp * z2                  # undo pitch about body y
-    z1 = -sp * bx + cp * z2
-    d_n = cy * x1 - sy * y2                 # undo yaw about down
-    d_e = sy * x1 + cy * y2
-    return d_n, d_e, z1
-
-
-def footprint_corners_rpy(north_m: float, east_m: float, height_m: float, roll_rad: float,
-                          pitch_rad: float, yaw_rad: float, tan_half_w: float,
-                          tan_half_h: float) -> np.ndarray:
-    """Ground footprint (4, 2) [north, east] of the body camera at any attitude.
-
-    Corner rays ``b = (+-tan_h, +-tan_w, 1)`` (front-right, front-left, back-left,
-    back-right, the order of ``footprint_corners_ned_m``) rotated to NED, ``d``, and cut with
-    the ground: ``corner = camera + (height / d_down) (d_n, d_e)``. A convex quad whenever
-    every corner ray reaches the ground (a projective image of the image rectangle). Raises
-    ``NoFootprint`` if a corner ray points less than ``MIN_RAY_DEPRESSION_RAD`` below the
-    horizon, or the height is not positive.
-    """
-    if not height_m > 0.0:
-        raise NoFootprint(f"camera height {height_m:g} m is not above the ground")
-    rays = _corner_rays_ned(tan_half_w, tan_half_h, roll_rad, pitch_rad, yaw_rad)
-    if pitch_rad == 0.0:        # the shared model, bit for bit the bundled sim's footprint
-        return footprint_corners_ned_m(north_m, east_m, height_m, roll_rad, yaw_rad,
-                                       tan_half_w, tan_half_h)
-    out = np.empty((4, 2))
-    for i, (d_n, d_e, d_d) in enumerate(rays):
-        scale = height_m / d_d                      # ray parameter where down = height
-        out[i, 0] = north_m + scale * d_n
-        out[i, 1] = east_m + scale * d_e
-    return out
-
-
-def _corner_rays_ned(tan_half_w, tan_half_h, roll_rad, pitch_rad, yaw_rad) -> list:
-    """The four corner rays in NED; ``NoFootprint`` if one is too close to the horizon."""
-    rays = []
-    for i, (sx, sw) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1))):
-        d = body_ray_to_ned(sx * tan_half_h, sw * tan_half_w, 1.0, roll_rad, pitch_rad, yaw_rad)
-        # depression below the horizon: d_down / |d| > sin(min)
-        if d[2] <= math.sin(MIN_RAY_DEPRESSION_RAD) * math.sqrt(d[0]**2 + d[1]**2 + d[2]**2):
-            raise NoFootprint(f"corner ray {i} does not reach the ground (roll "
-                              f"{math.degrees(roll_rad):.1f}, pitch "
-                              f"{math.degrees(pitch_rad):.1f} deg)")
-        rays.append(d)
-    return rays
 
 
 class PoseCamera(Camera):

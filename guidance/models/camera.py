@@ -7,6 +7,10 @@ pitch and yaw, points below the camera and both of its angles are inside the hal
 With the wings level the footprint is the paper's rectangle
 ``|along| <= z tan(FOV_h/2), |cross| <= z tan(FOV_w/2)``; a positive (right-wing-down) bank
 swings the belly and so the footprint to the left, the outside of a right turn.
+
+``footprint_corners_ned_m`` is the footprint at pitch 0 (the paper's model, compiled);
+``footprint_corners_rpy`` at any roll, pitch and yaw (the camera node's frames, and the
+daemon's check of every frame it is sent), the same function at pitch 0.
 """
 
 from __future__ import annotations
@@ -121,3 +125,71 @@ def points_in_quad(points_ne_m, corners_ne_m):
                 break
         out[k] = inside
     return out
+
+
+# A footprint corner ray must point at least this far below the horizon: past it the
+# footprint runs towards the horizon and its far corners mean nothing.
+MIN_RAY_DEPRESSION_RAD = math.radians(5.0)
+
+
+class NoFootprint(ValueError):
+    """A pose whose camera does not see a bounded patch of the ground plane."""
+
+
+def body_ray_to_ned(bx: float, by: float, bz: float, roll_rad: float, pitch_rad: float,
+                    yaw_rad: float) -> tuple[float, float, float]:
+    """A body-frame vector in NED: ``d = Rz(yaw)' Ry(pitch)' Rx(roll)' b``.
+
+    The exact inverse of the rotation in ``in_fov_cs`` (NED to body,
+    ``b = Rx(roll) Ry(pitch) Rz(yaw) d``), undone step by step in reverse order.
+    """
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)
+    y2 = cr * by - sr * bz                  # undo roll about body x
+    z2 = sr * by + cr * bz
+    x1 = cp * bx + sp * z2                  # undo pitch about body y
+    z1 = -sp * bx + cp * z2
+    d_n = cy * x1 - sy * y2                 # undo yaw about down
+    d_e = sy * x1 + cy * y2
+    return d_n, d_e, z1
+
+
+def footprint_corners_rpy(north_m: float, east_m: float, height_m: float, roll_rad: float,
+                          pitch_rad: float, yaw_rad: float, tan_half_w: float,
+                          tan_half_h: float) -> np.ndarray:
+    """Ground footprint (4, 2) [north, east] of the body camera at any attitude.
+
+    Corner rays ``b = (+-tan_h, +-tan_w, 1)`` (front-right, front-left, back-left,
+    back-right, the order of ``footprint_corners_ned_m``) rotated to NED, ``d``, and cut with
+    the ground: ``corner = camera + (height / d_down) (d_n, d_e)``. A convex quad whenever
+    every corner ray reaches the ground (a projective image of the image rectangle). Raises
+    ``NoFootprint`` if a corner ray points less than ``MIN_RAY_DEPRESSION_RAD`` below the
+    horizon, or the height is not positive.
+    """
+    if not height_m > 0.0:
+        raise NoFootprint(f"camera height {height_m:g} m is not above the ground")
+    rays = _corner_rays_ned(tan_half_w, tan_half_h, roll_rad, pitch_rad, yaw_rad)
+    if pitch_rad == 0.0:        # the shared model, bit for bit the bundled sim's footprint
+        return footprint_corners_ned_m(north_m, east_m, height_m, roll_rad, yaw_rad,
+                                       tan_half_w, tan_half_h)
+    out = np.empty((4, 2))
+    for i, (d_n, d_e, d_d) in enumerate(rays):
+        scale = height_m / d_d                      # ray parameter where down = height
+        out[i, 0] = north_m + scale * d_n
+        out[i, 1] = east_m + scale * d_e
+    return out
+
+
+def _corner_rays_ned(tan_half_w, tan_half_h, roll_rad, pitch_rad, yaw_rad) -> list:
+    """The four corner rays in NED; ``NoFootprint`` if one is too close to the horizon."""
+    rays = []
+    for i, (sx, sw) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1))):
+        d = body_ray_to_ned(sx * tan_half_h, sw * tan_half_w, 1.0, roll_rad, pitch_rad, yaw_rad)
+        # depression below the horizon: d_down / |d| > sin(min)
+        if d[2] <= math.sin(MIN_RAY_DEPRESSION_RAD) * math.sqrt(d[0]**2 + d[1]**2 + d[2]**2):
+            raise NoFootprint(f"corner ray {i} does not reach the ground (roll "
+                              f"{math.degrees(roll_rad):.1f}, pitch "
+                              f"{math.degrees(pitch_rad):.1f} deg)")
+        rays.append(d)
+    return rays
