@@ -15,6 +15,17 @@ time). Feed every stamp received to ``update_boot_ms`` / ``update_usec``; each r
 - time_boot_ms wraps after 2^32 ms (49.7 days): a jump from the last 10 s before the wrap to
   the first 10 s after it is a wrap, not a reboot.
 
+With ``max_ahead_s`` set (the daemon's clock) every stamp passes a plausibility gate, so one
+wrong stamp cannot move the timeline: a stamp more than ``max_ahead_s`` ahead of the newest, or
+more than ``reboot_jump_s`` behind it, is *held* (``ClockReading.held``: not adopted; its
+message is not placed on the timeline) until a second stamp confirms it: one at most
+``CONFIRM_S`` after it, with the old clock silent meanwhile (advanced by no more than
+``CONFIRM_S``). A vehicle that rebooted, or comes back after a blackout, gives that at once (its
+next stamp, tens of ms later, and the old clock has stopped); a rogue stamp does not (the
+vehicle's own clock runs on). A confirmed jump ahead is adopted (``jumps``), a confirmed jump
+back is a reboot; an unconfirmed one is dropped and counted (``rejected``). A held stamp a
+second held stamp does not confirm takes its place.
+
 Known limit: a message from before a reboot that arrives after it looks like a forward jump.
 """
 
@@ -27,6 +38,7 @@ from bridge.fields import MAX_BOOT_S, FieldError
 
 WRAP_S = 2**32 / 1000.0       # time_boot_ms period
 WRAP_WINDOW_S = 10.0
+CONFIRM_S = 0.5               # a held jump is confirmed by a stamp this close after it
 
 
 @dataclass(frozen=True)
@@ -34,13 +46,21 @@ class ClockReading:
     t_s: float          # the stamp on the daemon's monotonic vehicle timeline
     boot_s: float       # the stamp as sent: seconds since the vehicle booted
     rebooted: bool      # this stamp showed that the vehicle rebooted
+    held: bool = False  # a jump not confirmed yet: not adopted, ``t_s`` is the newest time
 
 
 class VehicleClock:
-    def __init__(self, reboot_jump_s: float = 1.0):
+    def __init__(self, reboot_jump_s: float = 1.0, max_ahead_s: float | None = None):
         if not reboot_jump_s > 0:
             raise ValueError(f"reboot_jump_s must be > 0, got {reboot_jump_s}")
+        if max_ahead_s is not None and not max_ahead_s > 0:
+            raise ValueError(f"max_ahead_s must be > 0, got {max_ahead_s}")
         self.reboot_jump_s = reboot_jump_s
+        self.max_ahead_s = max_ahead_s
+        self._held: tuple[float, float] | None = None   # (held boot_s, _last_boot_s then)
+        self.held = 0                 # stamps held (jumps not adopted when they came)
+        self.jumps = 0                # confirmed jumps ahead, adopted
+        self.rejected = 0             # held jumps never confirmed
         self._offset_s = 0.0          # t_s = boot_s + offset within the current boot
         self._last_boot_s: float | None = None
         self.now_s: float | None = None   # newest t_s seen (None before the first stamp)
@@ -68,6 +88,8 @@ class VehicleClock:
             self._last_boot_s = boot_s
             self.now_s = boot_s
             return ClockReading(boot_s, boot_s, False)
+        if self.max_ahead_s is not None and not self._plausible(boot_s):
+            return ClockReading(self.now_s, boot_s, False, held=True)
         rebooted = False
         back_s = self._last_boot_s - boot_s
         if back_s > self.reboot_jump_s:
@@ -86,6 +108,30 @@ class VehicleClock:
         if t_s > self.now_s:
             self.now_s = t_s
         return ClockReading(t_s, boot_s, rebooted)
+
+    def _plausible(self, boot_s: float) -> bool:
+        """The gate: False holds the stamp. A stamp within the window of the newest passes
+        (and drops a held one the old clock has outrun); one outside it passes only when it
+        confirms the held one (the wrap passes as it is)."""
+        last = self._last_boot_s
+        if -self.reboot_jump_s <= boot_s - last <= self.max_ahead_s or (
+                last > WRAP_S - WRAP_WINDOW_S and boot_s < WRAP_WINDOW_S):
+            if self._held is not None and last - self._held[1] > CONFIRM_S:
+                self._held = None                  # the old clock ran on: a rogue stamp
+                self.rejected += 1
+            return True
+        held = self._held
+        if held is not None and 0.0 <= boot_s - held[0] <= CONFIRM_S \
+                and last - held[1] <= CONFIRM_S:
+            self._held = None
+            if boot_s > last:
+                self.jumps += 1
+            return True
+        if held is not None:
+            self.rejected += 1                     # replaced by this one
+        self._held = (boot_s, last)
+        self.held += 1
+        return False
 
 
 class VehicleRate:

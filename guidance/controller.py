@@ -19,8 +19,9 @@ in-process runs and the experiments. On vehicle seconds from the mission epoch `
 learnt from the frames seen (their interval), and a frame is waited for only when ``t`` is on
 that grid (at most ``frame_wait_s`` of vehicle time, the daemon's business).
 
-The tracker starts from a ``guidance.cue.Prior`` (the cue), restarted from it when the vehicle
-reboots.
+The tracker starts from a ``guidance.cue.Prior`` (the cue). When the vehicle reboots the
+schedule starts over (``resume``) and the tracker from its own belief, carried over the time
+the vehicle was away: the targets did not go back to where the cue put them.
 """
 
 from __future__ import annotations
@@ -83,10 +84,23 @@ class GuidanceController:
         """(Re)start the mission at vehicle time ``t0_s``: a new tracker from the prior (whose
         time is boot time, ``boot_zero_s`` being boot time 0 on the caller's timeline), no plan,
         the schedule anchored at ``t0_s``."""
+        prior_t = min(boot_zero_s + self.prior.t_s, t0_s)
+        self._begin(Tracker(self.cfg, self.prior.means, self.prior.covs, prior_t), t0_s)
+
+    def resume(self, t0_s: float, away_s: float = 0.0) -> None:
+        """Restart the mission at vehicle time ``t0_s`` after a reboot, the tracker from its
+        belief predicted over ``away_s`` more (the vehicle time that passed unseen: the
+        timeline carries on from its last stamp); from the prior if there is no tracker yet."""
+        if self.tracker is None:
+            self.start(t0_s)
+            return
+        means, covs = self.tracker.predicted(t0_s + away_s)       # x = F x, P = F P F' + Q
+        self._begin(Tracker(self.cfg, means, covs, t0_s), t0_s)
+
+    def _begin(self, tracker: Tracker, t0_s: float) -> None:
         if self.tracker is not None:
             self.restarts += 1
-        prior_t = min(boot_zero_s + self.prior.t_s, t0_s)
-        self.tracker = Tracker(self.cfg, self.prior.means, self.prior.covs, prior_t)
+        self.tracker = tracker
         self.t0_s = t0_s
         self.plan: PlanStamp | None = None
         self.next_plan_s = t0_s
