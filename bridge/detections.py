@@ -200,16 +200,25 @@ class FrameAssembler:
     """Joins a DETECTION_FRAME and its ``det_count`` DETECTIONs (arriving in any order).
 
     ``add`` returns an ``AssembledFrame`` when the last piece arrives, else None; the time
-    given with its header (``add(header, t_s)``) comes with it and is dropped with it. At most
-    ``max_pending`` frames wait; the oldest incomplete one is dropped and counted (a lost
-    DETECTION must not become "looked and saw nothing"). Duplicates of a finished frame and
-    detections with an index past det_count are counted and ignored.
+    given with its header (``add(header, t_s)``) comes with it and is dropped with it. A frame
+    is its ``frame_seq`` and its stamp: a header with the seq of a real frame and another
+    stamp waits apart from it. Headers that disagree on one frame (a real one and a false one
+    claiming more detections) wait side by side, up to ``MAX_HEADERS``, and the first whose
+    detections are all in completes it: an incomplete header never holds a real frame up.
+    At most ``max_pending`` frames wait; the oldest incomplete one is dropped and counted (a
+    lost DETECTION must not become "looked and saw nothing"). So whatever arrives, at most
+    ``max_pending`` x (``MAX_HEADERS`` + 256) pieces wait and ``remember`` frames are
+    remembered. Duplicates of a finished frame and detections with an index past det_count
+    are counted and ignored.
     """
+
+    MAX_HEADERS = 4
 
     def __init__(self, max_pending: int = 4, remember: int = 32):
         self.max_pending = max_pending
-        self._pending: OrderedDict[int, list] = OrderedDict()  # seq -> [header, {i: det}, t_s]
-        self._done: OrderedDict[int, None] = OrderedDict()
+        # (seq, stamp) -> [[(header, t_s), ...], {index: detection}]
+        self._pending: OrderedDict[tuple[int, float], list] = OrderedDict()
+        self._done: OrderedDict[tuple[int, float], None] = OrderedDict()
         self._remember = remember
         self.completed = 0
         self.dropped_incomplete = 0
@@ -222,37 +231,38 @@ class FrameAssembler:
 
     def add(self, item: DetectionFrameHeader | DetectionReport,
             t_s: float | None = None) -> AssembledFrame | None:
-        seq = item.frame_seq
-        if seq in self._done:
+        key = (item.frame_seq, item.time_boot_s)
+        if key in self._done:
             self.duplicates += 1
             return None
-        slot = self._pending.get(seq)
+        slot = self._pending.get(key)
         if slot is None:
-            slot = self._pending[seq] = [None, {}, None]
+            slot = self._pending[key] = [[], {}]
             while len(self._pending) > self.max_pending:
                 self._pending.popitem(last=False)
                 self.dropped_incomplete += 1
+        headers, dets = slot
         if isinstance(item, DetectionFrameHeader):
-            if slot[0] is not None:
+            if any(h.det_count == item.det_count for h, _ in headers):
                 self.duplicates += 1
                 return None
-            slot[0], slot[2] = item, t_s
+            if len(headers) >= self.MAX_HEADERS:
+                self.inconsistent += 1
+                return None
+            headers.append((item, t_s))
         else:
-            if item.index in slot[1]:
+            if item.index in dets:
                 self.duplicates += 1
                 return None
-            slot[1][item.index] = item
-        header, dets, t_header = slot
-        if header is None:
-            return None
-        for k in [k for k in dets if k >= header.det_count]:
-            del dets[k]
-            self.inconsistent += 1
-        if len(dets) < header.det_count:
-            return None
-        del self._pending[seq]
-        self._done[seq] = None
-        while len(self._done) > self._remember:
-            self._done.popitem(last=False)
-        self.completed += 1
-        return AssembledFrame(header, tuple(dets[i] for i in range(header.det_count)), t_header)
+            dets[item.index] = item
+        for header, t_header in headers:
+            n = header.det_count
+            if all(i in dets for i in range(n)):
+                del self._pending[key]
+                self._done[key] = None
+                while len(self._done) > self._remember:
+                    self._done.popitem(last=False)
+                self.completed += 1
+                self.inconsistent += sum(1 for k in dets if k >= n)
+                return AssembledFrame(header, tuple(dets[i] for i in range(n)), t_header)
+        return None
