@@ -96,6 +96,7 @@ from bridge.telemetry import (
     LocalPosition,
     SysStatus,
     SystemTime,
+    TimeSync,
     VfrHud,
     decode_attitude,
     decode_battery_status,
@@ -106,6 +107,7 @@ from bridge.telemetry import (
     decode_local_position_ned,
     decode_sys_status,
     decode_system_time,
+    decode_timesync,
     decode_vfr_hud,
     encode_attitude,
     encode_battery_status,
@@ -115,6 +117,7 @@ from bridge.telemetry import (
     encode_local_position_ned,
     encode_sys_status,
     encode_system_time,
+    encode_timesync,
     encode_vfr_hud,
 )
 
@@ -143,7 +146,7 @@ __all__ = [  # the codec's one namespace: from bridge import codec; codec.encode
     "encode_command_long", "encode_command_int", "encode_change_altitude", "encode_command_ack",
     "encode_set_message_interval", "encode_request_message", "encode_autopilot_version",
     "encode_param_value", "encode_mission_count", "encode_mission_ack",
-    "DECODERS", "decode",
+    "TimeSync", "decode_timesync", "encode_timesync", "DECODERS", "decode",
 ]
 
 # ---- dispatch -------------------------------------------------------------------------------
@@ -156,6 +159,7 @@ DECODERS: dict[str, Callable] = {
     "SYS_STATUS": decode_sys_status,
     "BATTERY_STATUS": decode_battery_status,
     "SYSTEM_TIME": decode_system_time,
+    "TIMESYNC": decode_timesync,
     "HOME_POSITION": decode_home_position,
     "SET_ATTITUDE_TARGET": decode_set_attitude_target,
     "COMMAND_LONG": decode_command_long,

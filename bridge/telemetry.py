@@ -132,6 +132,16 @@ class SystemTime:
 
 
 @dataclass(frozen=True)
+class TimeSync:
+    """TIMESYNC (mavlink.io/en/services/timesync): a request carries the asker's time in ts1
+    and tc1 = 0 (``tc1_s`` None); the answer carries it back in ts1 with the answerer's time
+    in tc1 (the autopilots': nanoseconds since boot)."""
+
+    tc1_s: float | None
+    ts1_s: float
+
+
+@dataclass(frozen=True)
 class HomePosition:
     lat_deg: float
     lon_deg: float
@@ -372,6 +382,19 @@ def encode_battery_status(energy_consumed_wh: float | None, current_a: float | N
         -1 if energy_consumed_wh is None
         else int_ranged(mt, "energy_consumed", energy_consumed_wh * 36.0, 0, INT32_MAX),  # hJ
         _remaining_wire(mt, remaining_pct))
+
+
+def decode_timesync(msg) -> TimeSync:
+    return TimeSync(tc1_s=msg.tc1 * 1e-9 if msg.tc1 else None, ts1_s=msg.ts1 * 1e-9)  # ns -> s
+
+
+def encode_timesync(tc1_s: float | None, ts1_s: float):
+    """A request (``tc1_s`` None) or the answer to one (``ts1_s`` the request's, given back)."""
+    mt = "TIMESYNC"
+    lim = 2**63 / 1e9
+    tc1 = 0 if tc1_s is None else round(ranged(mt, "tc1_s", tc1_s, 0.0, lim) * 1e9)
+    return mavlink.MAVLink_timesync_message(tc1, round(ranged(mt, "ts1_s", ts1_s, -lim, lim)
+                                                       * 1e9))
 
 
 def encode_system_time(time_unix_s: float | None, time_boot_s: float):

@@ -1,13 +1,15 @@
 """The daemon's record of its plans, and how late each one was: no I/O, no clock.
 
-A plan for instant ``t_s`` is late when its first setpoint left more than ``deadline_s`` of
-vehicle time after ``t_s``. The daemon knows when that was in wall time only; in vehicle time
-it is the newest stamp then (the anchor: wall and vehicle time of that stamp) plus the wall
-time since, at the vehicle-to-wall rate (``bridge.clock.VehicleRate``). The rate is not
-always known when the plan is made (the first plan, the first after a pause): the plan then
-waits in ``unfinished`` until it is, or until the record is closed (``finish(final=True)``,
-at the last rate seen).
-"""
+A plan for instant ``t_s`` is late when its first setpoint reached the vehicle more than
+``deadline_s`` of vehicle time after ``t_s``. The daemon knows when it sent it in wall time
+only; the vehicle time it arrived at is the anchor's (a wall and a vehicle time,
+``guidance.vehicle_time.VehicleTime.command_anchor``: from TIMESYNC, so the link's delay both
+ways is in it) plus the wall time since, at the vehicle-to-wall rate
+(``bridge.clock.VehicleRate``). The rate is not always known when the plan is made (the first
+plan, the first after a pause): the plan then waits in ``unfinished`` until it is, or until
+the record is closed (``finish(final=True)``, at the last rate seen). A plan added without an
+anchor takes the one ``finish`` is given (the first plans come before the first TIMESYNC
+answer: they wait for it)."""
 
 from __future__ import annotations
 
@@ -18,25 +20,28 @@ class PlanLedger:
     def __init__(self, deadline_s: float):
         self.deadline_s = deadline_s
         self.plans: list[dict] = []
-        self._unfinished: list[tuple[int, tuple[float, float], float]] = []
+        self._unfinished: list[tuple[int, tuple[float, float] | None, float]] = []
 
-    def add(self, record: dict, anchor: tuple[float, float], sent_wall_s: float) -> dict:
+    def add(self, record: dict, anchor: tuple[float, float] | None, sent_wall_s: float) -> dict:
         """A plan (``record`` has its ``t_s``) whose first setpoint left at ``sent_wall_s``;
-        ``anchor`` = (wall s, vehicle s) of the newest stamp then. Its latency comes with
-        the next ``finish``."""
+        ``anchor`` = (wall s, vehicle s): a command sent at that wall time reached the vehicle
+        at that vehicle time (None: ``finish``'s). Its latency comes with the next ``finish``."""
         record = {**record, "latency_s": None, "missed": None}
         self.plans.append(record)
         self._unfinished.append((len(self.plans) - 1, anchor, sent_wall_s))
         return record
 
-    def finish(self, rate: float, known: bool, final: bool = False) -> list[dict]:
+    def finish(self, rate: float, known: bool, final: bool = False,
+               anchor: tuple[float, float] | None = None) -> list[dict]:
         """Work out the waiting latencies if the rate is ``known`` (or at ``final``, with
-        ``rate`` as it is); the plans found late."""
+        ``rate`` as it is), plans without an anchor from ``anchor``; the plans found late."""
         if not self._unfinished or not (final or known):
             return []
         late = []
-        for i, (w_anchor, v_anchor), w_end in self._unfinished:
-            p = self.plans[i]
+        for i, own, w_end in self._unfinished:
+            if (own or anchor) is None:
+                raise ValueError("a plan without an anchor needs finish(anchor=...)")
+            (w_anchor, v_anchor), p = own or anchor, self.plans[i]
             p["latency_s"] = v_anchor + (w_end - w_anchor) * rate - p["t_s"]
             p["missed"] = p["latency_s"] > self.deadline_s
             if p["missed"]:

@@ -16,7 +16,8 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt`` (``sim.vehic
 Commands from any output are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG with a COMMAND_ACK
 for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTERVAL,
 DO_SET_MODE to GUIDED or LOITER, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED, COMPONENT_ARM_DISARM;
-COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED). Ground-station handshakes:
+COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED); a TIMESYNC request is answered
+with the vehicle's time, as the autopilots answer it. Ground-station handshakes:
 PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small read-only parameter table, the
 mission protocol with an empty mission (``sim_vehicle.handshakes``). A field that is NaN or out
 of range (``bridge.fields.FieldError``) drops its message and is counted; with a signing key,
@@ -323,6 +324,8 @@ class SimServer:
                 return
             axes = profiles.arduplane_axes(value.type_mask)
             self.autopilot.on_target(self.world.t_s, value.roll_rad, axes.roll, axes.throttle)
+        elif mtype == "TIMESYNC" and value.tc1_s is None:       # a request: its time back
+            link.send(codec.encode_timesync(max(self.world.t_s, 1e-9), value.ts1_s))
         elif mtype == "COMMAND_LONG":
             if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
                 self._command(value, src, link)
