@@ -21,13 +21,16 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
 - HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
   controller (component 191).
 
-Vehicle time only: the vehicle's own stamps (ATTITUDE, the positions, SYSTEM_TIME) move the
-clock; camera frames are placed on it and never move it. Two wall-clock rules: telemetry
-silent for ``stale_after_s`` (1.5 s) of wall time stops the commands until it returns
-(``bridge.clock.Silence``), and a plan is late when its first setpoint left more than
+Vehicle time only (``guidance.vehicle_time``): the stamps of the vehicle's autopilot
+(``settings.target_component``; other components' messages, camera ones aside, are ignored and
+counted) move the clock, each through its plausibility gate (``bridge.clock``: a jump is held
+until a second stamp confirms it; a confirmed jump back is a reboot: the schedule starts over,
+the tracker from its own belief). Camera frames are placed on it and never move it, each
+checked against the vehicle's pose at its time (``guidance.frame_intake``). Two wall-clock
+rules: telemetry silent for ``stale_after_s`` (1.5 s) stops the commands until it returns,
+and a plan is late when its first setpoint reached the vehicle more than
 ``daemon.plan_deadline_s`` (0.5 s; ``--plan-deadline``) of vehicle time after its instant,
-estimated from the newest stamp and the vehicle-to-wall rate (``bridge.clock.VehicleRate``).
-A stamp going back by over a second is a reboot: the tracker restarts from the cue.
+link delay included (TIMESYNC, sent with each heartbeat; ``VehicleTime.command_anchor``).
 """
 
 from __future__ import annotations
@@ -37,25 +40,27 @@ import json
 import logging
 import math
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from bridge import codec, detections, fields, profiles
-from bridge.clock import Silence, VehicleClock, VehicleRate
+from bridge import codec, fields, profiles
+from guidance import daemon_record
 from guidance.command_schedule import CommandSchedule
 from guidance.controller import GuidanceController
 from guidance.daemon_settings import DaemonCounters, DaemonSettings
+from guidance.frame_intake import FrameGate, FrameIntake, pose_at
 from guidance.handover import Handover
 from guidance.models.kinematics import uav_step
 from guidance.plan_ledger import PlanLedger
 from guidance.speed_height import SpeedHeightController
 from guidance.vehicle_state import VehicleState
+from guidance.vehicle_time import VehicleTime
 
 log = logging.getLogger("guidance")
 
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
+CAMERA = ("DETECTION_FRAME", "DETECTION")
 MAX_BATCH = 64               # messages handled between two services of the schedule
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
 FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
@@ -72,19 +77,17 @@ class Daemon:
         self.settings = st = settings or DaemonSettings()
         self.profile = p = profiles.PROFILES[st.profile]
         self.wall = wall_clock
-        self.clock = VehicleClock()
+        self.time = VehicleTime(st.stale_after_s)
+        self.clock, self.silence = self.time.clock, self.time.silence
         self.ctl = GuidanceController(cfg, prior)
         self.handover = Handover.for_profile(p, set_mode=st.set_mode)
         self.speed_height = SpeedHeightController() if p.speed_height == "daemon" else None
         o = cfg.origin
         self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m))
-        self.assembler = detections.FrameAssembler()
+        self.frames = FrameIntake(FrameGate.for_camera(cfg.camera))
         self.counters = DaemonCounters()
         self.schedule = CommandSchedule(1.0 / st.command_rate_hz,
                                         bank_slew_deg_s=st.bank_slew_deg_s, refresh_s=st.refresh_s)
-        self._boot_zero_s = 0.0           # timeline time of boot time 0
-        self._rate = VehicleRate()        # vehicle seconds per wall second, recent
-        self.silence = Silence(st.stale_after_s)
         self._stream_since_s: float | None = None
         self._next_hb_v: float | None = None
         self._next_hb_wall = 0.0
@@ -155,8 +158,8 @@ class Daemon:
     # ---- receiving ----------------------------------------------------------------------
     def _handle(self, msg, from_camera: bool = False) -> None:
         mtype = msg.get_type()
-        if from_camera and mtype not in ("DETECTION_FRAME", "DETECTION"):
-            return                         # the camera's link carries frames, nothing else
+        if mtype not in CAMERA and (from_camera or not self._from_vehicle(msg)):
+            return                 # the camera link: frames only; the rest: the autopilot's
         try:
             value = codec.decode(msg)
         except fields.FieldError as e:
@@ -173,14 +176,13 @@ class Daemon:
             return                     # a frame maps to the vehicle's timeline: none yet
         v = self.vehicle
         if mtype == "HEARTBEAT":
-            if msg.get_srcComponent() == self.settings.target_component:
-                self._on_vehicle_heartbeat(value)
+            self._on_vehicle_heartbeat(value)
         elif mtype == "LOCAL_POSITION_NED":
-            v.on_local(self._timeline(value.time_boot_s), value)
+            v.on_local(self.time.timeline(value.time_boot_s), value)
         elif mtype == "GLOBAL_POSITION_INT":
-            v.on_global(self._timeline(value.time_boot_s), value)
+            v.on_global(self.time.timeline(value.time_boot_s), value)
         elif mtype == "ATTITUDE":
-            v.on_attitude(self._timeline(value.time_boot_s), value)
+            v.on_attitude(self.time.timeline(value.time_boot_s), value)
         elif mtype == "VFR_HUD":
             if self.clock.now_s is not None:
                 v.on_vfr_hud(self.clock.now_s, value)
@@ -200,57 +202,70 @@ class Daemon:
                 log.info("command %d refused by the vehicle (result %d)", value.command,
                          value.result)
         elif mtype == "DETECTION_FRAME":
-            self._on_frame_part(value, self._timeline(value.time_boot_s))
+            self._on_frame_part(value, self.time.timeline(value.time_boot_s))
         elif mtype == "DETECTION":
             self._on_frame_part(value)
+        elif mtype == "TIMESYNC" and value.tc1_s is not None:     # an answer to ours
+            self.time.synced(value.tc1_s, value.ts1_s, self.wall())
         if not self.ctl.started and not self.hold and v.latest is not None:
             self._start_mission(v.latest.t_s)
         for note in v.notes:
             log.warning(note) if "no LOCAL_POSITION_NED" in note else log.info(note)
         v.notes.clear()
 
-    def _timeline(self, boot_s: float) -> float:
-        return boot_s + self._boot_zero_s
+    def _from_vehicle(self, msg) -> bool:
+        """From the vehicle's autopilot; other components' (but heartbeats) are counted."""
+        comp = msg.get_srcComponent()
+        if comp == self.settings.target_component or msg.get_type() == "HEARTBEAT":
+            return comp == self.settings.target_component
+        d = self.counters.other_component
+        d[comp] = d.get(comp, 0) + 1
+        if d[comp] == 1:
+            log.info("%s from component %d of the vehicle's system ignored (and counted): its "
+                     "state and clock are its autopilot's, component %d", msg.get_type(), comp,
+                     self.settings.target_component)
+        return False
 
     def _stamp(self, boot_s: float) -> bool:
-        """Feed a stamp to the clock; False if it is unusable. Handles start and reboots."""
+        """Feed a stamp to the vehicle time; False if unusable or held. Start and reboots."""
         try:
-            before = self.clock.now_s
-            reading = self.clock.update(boot_s)
+            st = self.time.stamp(boot_s, self.wall())
         except fields.FieldError as e:
             d = self.counters.rejected_fields
             d["clock"] = d.get("clock", 0) + 1
             log.info("rejected a time stamp: %s", e)
             return False
-        wall = self.wall()
-        gap = self.silence.heard(wall)
-        if gap is not None:
-            log.info("t=%.2f s: telemetry back after %.1f s: commanding again", reading.t_s, gap)
-            self._event(reading.t_s, "telemetry back")
-            self._rate.clear()                     # the pause is not a rate
-        if reading.rebooted:
-            self._boot_zero_s = reading.t_s - reading.boot_s
+        if st is None:
+            if (n := self.clock.held) <= 3 or n % 100 == 0:
+                log.info("t=%.2f s: a jump of the vehicle's clock to %.2f s held until another "
+                         "stamp confirms it (%d so far)", self.clock.now_s, boot_s, n)
+            return False
+        t = st.reading.t_s
+        if st.silence_ended_s is not None:
+            log.info("t=%.2f s: telemetry back after %.1f s: commanding again", t,
+                     st.silence_ended_s)
+            self._event(t, "telemetry back")
+        if st.reading.rebooted:
             self.counters.reboots += 1
-            log.info("t=%.2f s: vehicle time went back to %.2f s: the vehicle rebooted; "
-                     "restarting the tracker from the cue", reading.t_s, reading.boot_s)
-            self._event(reading.t_s, "reboot")
-            self.assembler = detections.FrameAssembler()
+            log.info("t=%.2f s: vehicle time went back to %.2f s: the vehicle rebooted; the "
+                     "tracker goes on from its belief, %.1f s on", t, boot_s, st.away_s)
+            self._event(t, "reboot")
+            self.frames.reset()
             self.vehicle.clear()
-            self._rate.clear()
-            self._start_mission(reading.t_s)
-        elif self._next_hb_v is None:                   # the first stamp: the boot offset
-            self._boot_zero_s = reading.t_s - reading.boot_s
-            self._next_hb_v = reading.t_s
-        if before is None or self.clock.now_s > before:
-            self._rate.add(wall, self.clock.now_s)
+            self._start_mission(t, st.away_s)
+        elif st.first:
+            self._next_hb_v = t
         return True
 
-    def _start_mission(self, t_s: float) -> None:
+    def _start_mission(self, t_s: float, away_s: float | None = None) -> None:
         """(Re)start the tracker and the schedule at vehicle time ``t_s``: the first time once
-        the vehicle has given a position (a plan needs one at its instant)."""
+        the vehicle gave a position; after a reboot (``away_s``) from the tracker's belief."""
         if not self.ctl.started:
             log.info("t=%.2f s: first position from the vehicle; mission clock starts", t_s)
-        self.ctl.start(t_s, self._boot_zero_s)
+        if away_s is not None and self.ctl.started:
+            self.ctl.resume(t_s, away_s)
+        else:
+            self.ctl.start(t_s, self.time.boot_zero_s)
         self.schedule.start(t_s)
         self._next_hb_v = t_s
         self._next_status_s = t_s + self.settings.status_every_s
@@ -282,21 +297,19 @@ class Daemon:
 
     def _on_frame_part(self, part, t_s: float | None = None) -> None:
         """A piece of a camera frame; a header comes with its time on the timeline."""
-        done = self.assembler.add(part, t_s)
-        if done is None or done.t_s is None or not self.ctl.started:
+        frame = self.frames.add(part, t_s, None if t_s is None else pose_at(self.vehicle, t_s))
+        for note in self.frames.notes:
+            log.warning(note)
+        self.frames.notes.clear()
+        if frame is None or not self.ctl.started:
             return
         self.counters.frames += 1
-        if not self.ctl.add_frame(done.to_tracker_frame(done.t_s)):
+        if not self.ctl.add_frame(frame):
             self.counters.frames_rejected += 1
-            log.info("tracker rejected the frame at t=%.2f s: %s", done.t_s,
+            log.info("tracker rejected the frame at t=%.2f s: %s", frame.t_s,
                      self.ctl.tracker.stats.last_rejection)
 
     # ---- the schedule -------------------------------------------------------------------
-    def _vehicle_now(self, wall: float | None = None) -> float:
-        """Vehicle time now: the newest stamp plus the wall time since, at the recent rate."""
-        v = self._rate.now(wall if wall is not None else self.wall())
-        return v if v is not None else (self.clock.now_s or 0.0)
-
     def _service(self) -> None:
         wall = self.wall()
         if self.silence.went_silent(wall):
@@ -329,7 +342,7 @@ class Daemon:
         while now >= ctl.next_sample_s - 1e-9 and self._frame_wait_over(ctl.next_sample_s, now):
             t = ctl.next_sample_s
             means, _ = ctl.sample(t)                    # and the next one a step later
-            self.samples.append({"t_s": t, "boot_s": t - self._boot_zero_s,
+            self.samples.append({"t_s": t, "boot_s": t - self.time.boot_zero_s,
                                  "means": means[:, :2].tolist()})
 
     def _maybe_plan(self, now: float) -> None:
@@ -354,18 +367,18 @@ class Daemon:
         plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
                              and height >= MIN_PLAN_HEIGHT_M else None)
         w1 = self.wall()
-        self._send_command(self.schedule.after_plan(t_p, self._vehicle_now(w1)))
+        self._send_command(self.schedule.after_plan(t_p, self.time.now(w1)))
         self.ledger.add({"t_s": t_p, "ms": (w1 - w0) * 1e3,
-                         "wait_ms": None if self._rate.last is None
-                         else (w0 - self._rate.last[0]) * 1e3,
+                         "wait_ms": None if self.time.rate.last is None
+                         else (w0 - self.time.rate.last[0]) * 1e3,
                          "frames_per_step": plan.frames_per_step,
                          "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
                          "uav": uav.tolist(), "controls": plan.controls.tolist()},
-                        self._rate.last or (w1, self.clock.now_s), w1)
+                        None, w1)
         self._finish_latencies()
 
     def _finish_latencies(self, final: bool = False) -> None:
-        for p in self.ledger.finish(self._rate.rate, self._rate.known, final):
+        for p in self.ledger.finish(**self.time.latency_basis(self.wall()), final=final):
             log.info("t=%.2f s: plan late by %.2f s of vehicle time (%.1f ms of wall time)",
                      p["t_s"], p["latency_s"] - self.ledger.deadline_s, p["ms"])
 
@@ -393,7 +406,7 @@ class Daemon:
             if pitch is None:
                 return                                   # no fresh airspeed and height
         msg = codec.encode_attitude_target(
-            max(tau - self._boot_zero_s, 0.0), bank, thrust, target_system=st.target_system,
+            max(tau - self.time.boot_zero_s, 0.0), bank, thrust, target_system=st.target_system,
             target_component=st.target_component, type_mask=self.profile.type_mask,
             pitch_rad=pitch)
         if self.link.send(msg):
@@ -428,7 +441,7 @@ class Daemon:
     def _record_flight(self, tau: float, bank_rad: float, airspeed_cmd_m_s: float) -> None:
         v = self.vehicle
         self._next_flight_s = tau + FLIGHT_EVERY_S
-        self.flight.append({"t_s": tau, "boot_s": tau - self._boot_zero_s,
+        self.flight.append({"t_s": tau, "boot_s": tau - self.time.boot_zero_s,
                             "commanding": self.handover.commanding, "bank_cmd_rad": bank_rad,
                             "airspeed_cmd_m_s": airspeed_cmd_m_s, "roll_rad": v.roll_rad(tau),
                             "airspeed_m_s": v.airspeed_m_s(tau), "height_m": v.height_m(tau),
@@ -464,6 +477,7 @@ class Daemon:
             return
         self.link.send(codec.encode_heartbeat(codec.MAV_TYPE_ONBOARD_CONTROLLER,
                                               codec.MAV_AUTOPILOT_INVALID, 0, 0))
+        self.link.send(codec.encode_timesync(None, wall))      # the link's delay, answered
         self._next_hb_wall = wall + self.settings.heartbeat_period_s
         if fresh and now is not None:
             self._next_hb_v = now + self.settings.heartbeat_period_s
@@ -479,21 +493,7 @@ class Daemon:
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:
         self._finish_latencies(final=True)
-        return {
-            **self.ledger.summary(),
-            "energy_reported_wh": self.vehicle.energy_wh,
-            "tracker_restarts": self.ctl.restarts,
-            "tracker": asdict(self.ctl.tracker.stats) if self.ctl.tracker else None,
-            "clock": {"reboots": self.clock.reboots, "reordered": self.clock.reordered},
-            "assembler": self.assembler.snapshot(),
-            "link": self.link.counters.snapshot(),
-            "signing": None if (s := self.link.signing_counters()) is None else asdict(s),
-            "handover": self.handover.snapshot(),
-            "position_source": self.vehicle.source,
-            **asdict(self.counters),
-        }
+        return daemon_record.summary(self)
 
     def write_record(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps({"summary": self.summary(), "samples": self.samples,
-                                          "plans": self.ledger.plans, "events": self.events,
-                                          "flight": self.flight}))
+        Path(path).write_text(json.dumps(daemon_record.record(self)))

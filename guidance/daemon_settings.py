@@ -34,3 +34,4 @@ class DaemonCounters:
     reboots: int = 0
     skipped_plans: int = 0
     plans_without_frame: int = 0          # planned after frame_wait_s without that frame
+    other_component: dict = field(default_factory=dict)   # component -> messages ignored

@@ -44,7 +44,8 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # the guidance daemon and its pieces: what flies on a real vehicle, without the simulator
     "flight": (("guidance.controller", "guidance.command_schedule", "guidance.speed_height",
                 "guidance.handover", "guidance.vehicle_state", "guidance.daemon",
-                "guidance.daemon_cli", "guidance.daemon_settings", "guidance.plan_ledger"),
+                "guidance.daemon_cli", "guidance.daemon_settings", "guidance.plan_ledger",
+                "guidance.daemon_record", "guidance.frame_intake", "guidance.vehicle_time"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",

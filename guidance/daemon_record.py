@@ -1,0 +1,35 @@
+"""The daemon's record: its summary (counters, clock, frames, link, plans) and the JSON
+record ``--record PATH`` writes (summary, samples, plans, events, flight). Reads a
+``guidance.daemon.Daemon``, changes nothing."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+CLOCK_COUNTERS = ("reboots", "reordered", "held", "jumps", "rejected")
+
+
+def summary(d) -> dict:
+    """The record's summary of daemon ``d`` (its latencies finished by the caller)."""
+    signing = d.link.signing_counters()
+    return {
+        **d.ledger.summary(),
+        "energy_reported_wh": d.vehicle.energy_wh,
+        "tracker_restarts": d.ctl.restarts,
+        "tracker": asdict(d.ctl.tracker.stats) if d.ctl.tracker else None,
+        "clock": {k: getattr(d.clock, k) for k in CLOCK_COUNTERS},
+        "assembler": d.frames.assembler.snapshot(),
+        "frames_dropped": dict(d.frames.dropped),
+        "link_delay_s": d.time.link_delay_s,
+        "link": d.link.counters.snapshot(),
+        "signing": None if signing is None else asdict(signing),
+        "handover": d.handover.snapshot(),
+        "position_source": d.vehicle.source,
+        **asdict(d.counters),
+    }
+
+
+def record(d) -> dict:
+    """What ``--record PATH`` writes."""
+    return {"summary": d.summary(), "samples": d.samples, "plans": d.ledger.plans,
+            "events": d.events, "flight": d.flight}
