@@ -229,15 +229,29 @@ def _reboot_stamps_at(rig, t_reboot_s: float) -> None:
 def test_after_a_reboot_the_tracker_goes_on_from_its_belief_not_the_cue():
     """Before: the tracker restarted from the t = 0 cue, 400 m behind the target by then."""
     cfg = _cfg(70.0)
+    starts = []                             # (t_s, the track's position) at each (re)start
     with LoopbackSitl(cfg, 0, speedup=SPEEDUP) as rig:
         rig.boot_sim(70.0)
         _reboot_stamps_at(rig, 40.0)
+        daemon, start = rig.daemon, rig.daemon._start_mission
+
+        def recording(t_s, *args):
+            start(t_s, *args)
+            starts.append((t_s, daemon.ctl.tracker.means[0, :2].copy()))
+
+        daemon._start_mission = recording
         rig.sim.run()
     sim, rec = rig.sim_record(), rig.daemon_record()
     d = rec["summary"]
     assert d["clock"]["reboots"] == 1 and d["tracker_restarts"] == 1
     assert "rebooted" in rig.text("guidance")
     truth = {round(s["t_s"], 3): np.array(s["targets"])[0, :2] for s in sim["steps"]}
+    # the track the moment the tracker restarts (before any frame of the new boot): where
+    # the target is, not where the cue put it 40 s ago
+    (_, first), (t_restart, track) = starts
+    cue = SimWorld(cfg, 0).prior().means[0, :2]
+    assert 39.9 <= t_restart <= 40.0
+    assert np.linalg.norm(track - truth[40.0]) < 30.0 < 300.0 < np.linalg.norm(track - cue)
     samples = rec["samples"]
     restart = next(i for i in range(1, len(samples))
                    if samples[i]["boot_s"] < samples[i - 1]["boot_s"])
@@ -245,8 +259,7 @@ def test_after_a_reboot_the_tracker_goes_on_from_its_belief_not_the_cue():
     # the estimate just after the restart is the one just before, carried on (10 m/s)
     before, after = (np.array(samples[i]["means"][0]) for i in (restart - 1, restart))
     assert np.linalg.norm(after - before) < 20.0
-    cue = SimWorld(cfg, 0).prior().means[0, :2]
-    assert np.linalg.norm(after - cue) > 300.0                 # where the cue would put it
+    assert np.linalg.norm(after - cue) > 300.0
     # and tracking goes on: every error after the reboot as small as before it
     t_boot0 = samples[restart]["t_s"] - samples[restart]["boot_s"]
     errs = [np.linalg.norm(np.array(s["means"][0]) - truth[round(s["boot_s"] + 40.0, 3)])
