@@ -118,6 +118,7 @@ from bridge.telemetry import (
     LocalPosition,
     SysStatus,
     SystemTime,
+    TimeSync,
     VfrHud,
     decode_attitude,
     decode_battery_status,
@@ -128,6 +129,7 @@ from bridge.telemetry import (
     decode_local_position_ned,
     decode_sys_status,
     decode_system_time,
+    decode_timesync,
     decode_vfr_hud,
     encode_attitude,
     encode_battery_status,
@@ -138,6 +140,7 @@ from bridge.telemetry import (
     encode_statustext,
     encode_sys_status,
     encode_system_time,
+    encode_timesync,
     encode_vfr_hud,
 )
 
@@ -177,7 +180,7 @@ __all__ = [  # the codec's one namespace: from bridge import codec; codec.encode
     "encode_set_message_interval", "encode_request_message", "encode_autopilot_version",
     "encode_param_value", "encode_mission_count", "encode_mission_ack",
     "DataStreamRequest", "decode_request_data_stream", "encode_request_data_stream",
-    "DECODERS", "decode",
+    "TimeSync", "decode_timesync", "encode_timesync", "DECODERS", "decode",
 ]
 
 # ---- dispatch -------------------------------------------------------------------------------
@@ -190,6 +193,7 @@ DECODERS: dict[str, Callable] = {
     "SYS_STATUS": decode_sys_status,
     "BATTERY_STATUS": decode_battery_status,
     "SYSTEM_TIME": decode_system_time,
+    "TIMESYNC": decode_timesync,
     "HOME_POSITION": decode_home_position,
     "SET_ATTITUDE_TARGET": decode_set_attitude_target,
     "COMMAND_LONG": decode_command_long,
