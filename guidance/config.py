@@ -14,6 +14,14 @@ reasons next to them. The ``daemon`` section and the ``sim`` keys after ``physic
 read by the MAVLink programs only (``guidance --mavlink``, ``sim-vehicle``); in-process runs
 (``guidance mission``, experiments, the planner bench) step the world every
 ``sim.physics_dt_s``.
+
+Limits: every number has a range no real use comes near, so that a typo (``1e9`` for ``1e3``)
+is an error of one line rather than a run that never ends or a result from outside the model:
+a run lasts at least one planning step and at most a day of vehicle time
+(``MAX_DURATION_S``), an in-process run takes at most ``MAX_PHYSICS_STEPS`` physics steps
+(a day at 0.1 s: about three minutes of stepping on one core), speeds stay below 100 m/s,
+the origin within the latitudes the flat-earth frame of ``bridge.fields.GeoOrigin`` serves
+(85 deg), and the sizes, variances and weights below their ``hi`` bounds.
 """
 
 from __future__ import annotations
@@ -28,17 +36,25 @@ from typing import Any, ClassVar
 
 import yaml
 
+MAX_DURATION_S = 86_400.0           # scenario.duration_s: a day of vehicle time
+MAX_PHYSICS_STEPS = 1_000_000       # scenario.duration_s / sim.physics_dt_s of in-process runs
+MIN_DT_S = 1e-3                     # sim.physics_dt_s and sim.vehicle_dt_s: 1 kHz at most
+MAX_SPEED_M_S = 100.0               # the UAV's and the targets' speeds
+MAX_ABS_LAT_DEG = 85.0              # origin.lat_deg: bridge.fields.GeoOrigin refuses beyond
+MAX_WEIGHT = 1e6                    # planner.lambda1, lambda2, wtp_gamma
+
 
 class ConfigError(ValueError):
     """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
 def _f(default, *, added: bool = False, lo=None, hi=None, lo_open: bool = False,
-       choices=None):
+       choices=None, why: str = ""):
     """A checked field. ``added``: the key came after configurations were first stored, so it
-    is left out of a configuration's identity while at its default (``identity_dict``)."""
+    is left out of a configuration's identity while at its default (``identity_dict``).
+    ``why``: what a bound stands for, said with it in the error (``a day of vehicle time``)."""
     return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
-                                            "choices": choices, "added": added})
+                                            "choices": choices, "added": added, "why": why})
 
 
 class _Section:
@@ -66,11 +82,11 @@ class _Section:
 @dataclass(frozen=True)
 class UavConfig(_Section):
     SECTION: ClassVar[str] = "uav"
-    min_speed_m_s: float = _f(16.0, lo=1.0)
-    max_speed_m_s: float = _f(25.0, lo=1.0)
+    min_speed_m_s: float = _f(16.0, lo=1.0, hi=MAX_SPEED_M_S)
+    max_speed_m_s: float = _f(25.0, lo=1.0, hi=MAX_SPEED_M_S)
     max_bank_deg: float = _f(30.0, lo=0.0, hi=60.0)
     max_accel_m_s2: float = _f(2.0, lo=0.0, lo_open=True, hi=20.0)
-    initial_speed_m_s: float = _f(20.0, lo=1.0)
+    initial_speed_m_s: float = _f(20.0, lo=1.0, hi=MAX_SPEED_M_S)
 
     @property
     def max_bank_rad(self) -> float:
@@ -91,15 +107,15 @@ class UavConfig(_Section):
 @dataclass(frozen=True)
 class CameraConfig(_Section):
     SECTION: ClassVar[str] = "camera"
-    sensor_width_mm: float = _f(5.0, lo=0.0, lo_open=True)
-    sensor_height_mm: float = _f(3.0, lo=0.0, lo_open=True)
-    focal_length_mm: float = _f(5.3, lo=0.0, lo_open=True)
-    frame_period_s: float = _f(2.0, lo=0.0, lo_open=True)
+    sensor_width_mm: float = _f(5.0, lo=0.0, lo_open=True, hi=100.0)
+    sensor_height_mm: float = _f(3.0, lo=0.0, lo_open=True, hi=100.0)
+    focal_length_mm: float = _f(5.3, lo=0.0, lo_open=True, hi=1000.0)
+    frame_period_s: float = _f(2.0, lo=0.0, lo_open=True, hi=600.0)
     p_detect: float = _f(1.0, lo=0.0, hi=1.0, lo_open=True)
     clutter_per_frame: float = _f(0.0, lo=0.0, hi=50.0)
     range_sigma_frac: float = _f(0.10, lo=0.0, lo_open=True, hi=1.0)
     angle_sigma_rad: float = _f(0.01, lo=0.0, lo_open=True, hi=1.0)
-    r_eff_b_m: float = _f(10.0, lo=0.0, lo_open=True)
+    r_eff_b_m: float = _f(10.0, lo=0.0, lo_open=True, hi=1000.0)
 
 
 @dataclass(frozen=True)
@@ -107,19 +123,20 @@ class ScenarioConfig(_Section):
     SECTION: ClassVar[str] = "scenario"
     n_targets: int = _f(1, lo=1, hi=8)
     altitude_m: float = _f(500.0, lo=0.0, lo_open=True, hi=10000.0)
-    duration_s: float = _f(400.0, lo=0.0, lo_open=True)
-    target_speed_m_s: float = _f(10.0, lo=0.0, hi=100.0)
-    target_spawn_radius_m: float = _f(200.0, lo=0.0)
+    duration_s: float = _f(400.0, lo=0.0, lo_open=True, hi=MAX_DURATION_S,
+                            why="a day of vehicle time")
+    target_speed_m_s: float = _f(10.0, lo=0.0, hi=MAX_SPEED_M_S)
+    target_spawn_radius_m: float = _f(200.0, lo=0.0, hi=10_000.0)
     heading_spread_deg: float = _f(45.0, lo=0.0, hi=180.0)
-    init_pos_sigma_m: float = _f(10.0, lo=0.0)
-    init_pos_var_m2: float = _f(100.0, lo=0.0, lo_open=True)
-    init_vel_var_m2_s2: float = _f(50.0, lo=0.0, lo_open=True)
+    init_pos_sigma_m: float = _f(10.0, lo=0.0, hi=10_000.0)
+    init_pos_var_m2: float = _f(100.0, lo=0.0, lo_open=True, hi=1e8)           # sd 10 km
+    init_vel_var_m2_s2: float = _f(50.0, lo=0.0, lo_open=True, hi=1e4)         # sd 100 m/s
 
 
 @dataclass(frozen=True)
 class TrackerConfig(_Section):
     SECTION: ClassVar[str] = "tracker"
-    accel_noise_var_m2_s4: float = _f(0.1, lo=0.0, lo_open=True)
+    accel_noise_var_m2_s4: float = _f(0.1, lo=0.0, lo_open=True, hi=100.0)
     gate_prob: float = _f(0.999, lo=0.5, hi=0.999999)
     neg_info_points: int = _f(256, lo=16, hi=4096)
 
@@ -129,15 +146,15 @@ class PlannerConfig(_Section):
     SECTION: ClassVar[str] = "planner"
     kind: str = _f("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
                                     "greedy_worst", "straight_level"))
-    step_s: float = _f(2.0, lo=0.0, lo_open=True)
+    step_s: float = _f(2.0, lo=0.0, lo_open=True, hi=60.0)
     horizon_steps: int = _f(6, lo=1, hi=20)
     replan_period_s: float = _f(4.0, lo=0.0, lo_open=True)
-    lambda1: float = _f(1.0, lo=0.0)
-    lambda2: float = _f(0.0, lo=0.0)
-    wtp_gamma: float = _f(250.0, lo=0.0)
+    lambda1: float = _f(1.0, lo=0.0, hi=MAX_WEIGHT)
+    lambda2: float = _f(0.0, lo=0.0, hi=MAX_WEIGHT)
+    wtp_gamma: float = _f(250.0, lo=0.0, hi=MAX_WEIGHT)
     pvis_rings: int = _f(4, lo=1, hi=16)
     pvis_per_ring: int = _f(8, lo=3, hi=64)
-    seed: int = _f(0, lo=0)
+    seed: int = _f(0, lo=0, hi=2**63 - 1)
 
     def _check_rules(self) -> None:
         ratio = self.replan_period_s / self.step_s
@@ -150,15 +167,17 @@ class PlannerConfig(_Section):
 @dataclass(frozen=True)
 class SimConfig(_Section):
     SECTION: ClassVar[str] = "sim"
-    physics_dt_s: float = _f(2.0, lo=0.0, lo_open=True)
-    vehicle_dt_s: float = _f(0.02, added=True, lo=0.0, lo_open=True, hi=0.05)
+    physics_dt_s: float = _f(2.0, lo=MIN_DT_S, why="1 kHz")
+    vehicle_dt_s: float = _f(0.02, added=True, lo=MIN_DT_S, hi=0.05,
+                             why="1 kHz to 20 Hz")
     loiter_bank_deg: float = _f(20.0, added=True, lo=0.0, hi=60.0)
 
 
 @dataclass(frozen=True)
 class OriginConfig(_Section):
     SECTION: ClassVar[str] = "origin"
-    lat_deg: float = _f(39.0, lo=-90.0, hi=90.0)
+    lat_deg: float = _f(39.0, lo=-MAX_ABS_LAT_DEG, hi=MAX_ABS_LAT_DEG,
+                        why="where GeoOrigin's flat-earth frame holds")
     lon_deg: float = _f(-84.0, lo=-180.0, hi=180.0)
     alt_amsl_m: float = _f(300.0, lo=-500.0, hi=9000.0)
 
@@ -166,7 +185,7 @@ class OriginConfig(_Section):
 @dataclass(frozen=True)
 class DaemonConfig(_Section):
     SECTION: ClassVar[str] = "daemon"
-    plan_deadline_s: float = _f(0.5, added=True, lo=0.0, lo_open=True)
+    plan_deadline_s: float = _f(0.5, added=True, lo=0.0, lo_open=True, hi=60.0)
 
 
 @dataclass(frozen=True)
@@ -199,6 +218,21 @@ class Config(_Section):
                 raise ConfigError(
                     f"camera.frame_period_s: must be a whole multiple of sim.{key} ({dt} s), "
                     f"got {self.camera.frame_period_s}")
+        self._check_duration()
+
+    def _check_duration(self) -> None:
+        """A run flies at least one planning step, and in-process at most MAX_PHYSICS_STEPS."""
+        sc, dt = self.scenario, self.sim.physics_dt_s
+        if sc.duration_s < self.planner.step_s:
+            raise ConfigError(
+                f"scenario.duration_s: must be at least one planning step (planner.step_s, "
+                f"{self.planner.step_s} s), got {sc.duration_s}")
+        steps = sc.duration_s / dt
+        if steps > MAX_PHYSICS_STEPS:
+            raise ConfigError(
+                f"sim.physics_dt_s: {sc.duration_s:g} s of scenario.duration_s in steps of "
+                f"{dt:g} s is {steps:.3g} physics steps; must be at most {MAX_PHYSICS_STEPS} "
+                f"(a longer step or a shorter run), got {dt}")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -244,13 +278,14 @@ def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
     if choices is not None and value not in choices:
         raise ConfigError(f"{path}: must be one of {', '.join(choices)}, got {value!r}")
     lo, hi = meta.get("lo"), meta.get("hi")
+    why = f" ({meta['why']})" if meta.get("why") else ""
     if lo is not None:
         if meta.get("lo_open") and not value > lo:
             raise ConfigError(f"{path}: must be > {lo}, got {value}")
         if not meta.get("lo_open") and not value >= lo:
-            raise ConfigError(f"{path}: must be >= {lo}, got {value}")
+            raise ConfigError(f"{path}: must be >= {lo}{why}, got {value}")
     if hi is not None and not value <= hi:
-        raise ConfigError(f"{path}: must be <= {hi}, got {value}")
+        raise ConfigError(f"{path}: must be <= {hi}{why}, got {value}")
     return value
 
 

@@ -268,6 +268,19 @@ BAD_VALUES = [
     ("scenario.n_targets", 1.5, "scenario.n_targets: must be an integer"),
     ("daemon.plan_deadline_s", 0, "daemon.plan_deadline_s: must be > 0.0"),
     ("sim.loiter_bank_deg", 61, "sim.loiter_bank_deg: must be <= 60.0"),
+    # issue 10: numbers that ran for ever, or flew outside the model, or crashed later
+    ("scenario.duration_s", 1e6, "scenario.duration_s: must be <= 86400.0 (a day of vehicle "
+                                 "time), got 1000000.0"),
+    ("scenario.duration_s", 1e9, "scenario.duration_s: must be <= 86400.0"),
+    ("scenario.duration_s", 1, "scenario.duration_s: must be at least one planning step "
+                               "(planner.step_s, 2.0 s), got 1.0"),
+    ("sim.physics_dt_s", 1e-6, "sim.physics_dt_s: must be >= 0.001 (1 kHz), got 1e-06"),
+    ("sim.vehicle_dt_s", 1e-6, "sim.vehicle_dt_s: must be >= 0.001 (1 kHz to 20 Hz)"),
+    ("uav.max_speed_m_s", 1e9, "uav.max_speed_m_s: must be <= 100.0, got 1000000000.0"),
+    ("origin.lat_deg", 90, "origin.lat_deg: must be <= 85.0 (where GeoOrigin's flat-earth "
+                           "frame holds), got 90.0"),
+    ("origin.lat_deg", -90, "origin.lat_deg: must be >= -85.0"),
+    ("planner.lambda2", 1e300, "planner.lambda2: must be <= 1000000.0"),
 ]
 
 
@@ -333,3 +346,53 @@ def test_config_key_is_the_one_reader_of_dotted_keys(dotted, message):
         with pytest.raises(ConfigError) as cli:
             parse_overrides([f"{dotted}=1"])
         assert str(cli.value) == f"--set {exc.value}"
+
+
+# ---- issue 10: every number bounded, and what the config allows the code can do ----------
+
+RULE_BOUNDED = {                  # keys whose upper bound is a rule tying them to another key
+    "planner.replan_period_s",    # <= planner.horizon_steps x planner.step_s
+    "sim.physics_dt_s",           # divides planner.step_s (<= 60)
+}
+
+
+def test_every_number_has_an_upper_bound():
+    from guidance.config import _schema
+
+    unbounded = []
+    for section, tp, _ in _schema(Config):
+        if not dataclasses.is_dataclass(tp):
+            continue
+        for name, kind, meta in _schema(tp):
+            key = f"{section}.{name}"
+            if kind in (int, float) and meta.get("hi") is None and key not in RULE_BOUNDED:
+                unbounded.append(key)
+    assert not unbounded
+
+
+def test_physics_steps_of_an_in_process_run_are_capped():
+    from guidance.config import MAX_PHYSICS_STEPS, ScenarioConfig
+
+    dt = 0.001
+    at_cap = ScenarioConfig(duration_s=MAX_PHYSICS_STEPS * dt)
+    assert Config(scenario=at_cap, sim=SimConfig(physics_dt_s=dt)).scenario == at_cap
+    with pytest.raises(ConfigError) as exc:
+        Config(scenario=ScenarioConfig(duration_s=2000.0), sim=SimConfig(physics_dt_s=dt))
+    assert str(exc.value) == (
+        "sim.physics_dt_s: 2000 s of scenario.duration_s in steps of 0.001 s is 2e+06 physics "
+        "steps; must be at most 1000000 (a longer step or a shorter run), got 0.001")
+
+
+def test_every_origin_the_config_allows_the_geodetic_code_takes():
+    """origin.lat_deg: 90 was accepted here and refused by GeoOrigin when the daemon started."""
+    from bridge.fields import FieldError, GeoOrigin
+    from guidance.config import OriginConfig, _schema
+
+    bounds = {name: (meta["lo"], meta["hi"]) for name, _, meta in _schema(OriginConfig)}
+    for lat in bounds["lat_deg"]:
+        for lon in bounds["lon_deg"]:
+            for alt in bounds["alt_amsl_m"]:
+                OriginConfig(lat_deg=lat, lon_deg=lon, alt_amsl_m=alt)
+                GeoOrigin(lat, lon, alt)               # raises FieldError if it cannot
+    with pytest.raises(FieldError):                   # and the config's edge is GeoOrigin's
+        GeoOrigin(math.nextafter(bounds["lat_deg"][1], 90.0), 0.0, 0.0)
