@@ -2,7 +2,8 @@
 
 In the in-process loop the scenario generator gives it (true position plus noise, SPEC). Over
 MAVLink it is a cue file: ``sim-vehicle --cue-out FILE`` writes the scenario's, an operator
-writes one for a real target (YAML, or JSON which YAML reads)::
+writes one for a real target (YAML, or JSON which YAML reads; UTF-8, no key given twice, as
+``guidance.config.read_yaml`` reads every YAML file of the project)::
 
     t_s: 0.0                 # seconds since vehicle boot at which the belief holds
     targets:
@@ -22,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from guidance.config import Config
+from guidance.config import Config, ConfigError, read_yaml
 
 
 class CueError(ValueError):
@@ -79,11 +80,9 @@ class Prior:
     @classmethod
     def from_file(cls, path: str | Path) -> Prior:
         try:
-            data = yaml.safe_load(Path(path).read_text())
-        except OSError as e:
-            raise CueError(f"{path}: cannot read ({e.strerror})") from None
-        except yaml.YAMLError as e:
-            raise CueError(f"{path}: not valid YAML ({str(e).splitlines()[0]})") from None
+            data = read_yaml(path)          # UTF-8, no key twice: one line naming the file
+        except ConfigError as e:
+            raise CueError(str(e)) from None
         if not isinstance(data, dict) or set(data) - {"t_s", "targets"} \
                 or not isinstance(data.get("targets"), list):
             raise CueError(f"{path}: expected a mapping with keys t_s and targets (a list of "
