@@ -12,9 +12,12 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
+from pathlib import Path
 
 import bridge  # imports nothing else: an entry point sets MAVLINK20 first
+from guidance.config import MAX_DURATION_S
 
 EXIT_BAD_INPUT = 2                 # every command's exit code for input it refuses
 
@@ -113,3 +116,114 @@ def json_safe(obj):
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
     return obj
+
+
+# ---- bounds and paths: limits no real use comes near, output checked before the work ---------
+MAX_RUNS = 1_000_000               # runs per configuration of a sweep (the paper's: 500)
+MAX_WORKERS = 1024                 # local processes of a sweep or the bench corpus
+MAX_REPEATS = 1000                 # timed plans per state of the planner bench
+MAX_SPEEDUP = 1000.0               # vehicle seconds per wall second (the tests fly at 40)
+MAX_WAIT_S = 86_400.0              # wall seconds of a wait: a day
+UDP_TCP_SCHEMES = ("udp:", "udpin:", "udpout:", "udpbcast:", "tcp:", "tcpin:")
+
+
+def _count(text: str, hi: int) -> int:
+    return _number(text, int, f"an integer 1..{hi}", lambda v: 1 <= v <= hi)
+
+
+def run_count(text: str) -> int:
+    """Runs per configuration of a sweep: 1..MAX_RUNS."""
+    return _count(text, MAX_RUNS)
+
+
+def worker_count(text: str) -> int:
+    """Local worker processes: 1..MAX_WORKERS."""
+    return _count(text, MAX_WORKERS)
+
+
+def repeat_count(text: str) -> int:
+    """Timed repeats of a benchmark: 1..MAX_REPEATS."""
+    return _count(text, MAX_REPEATS)
+
+
+def _seconds(text: str, hi: float, what: str, zero_ok: bool = False) -> float:
+    lo = "0" if zero_ok else "> 0"
+    return _number(text, float, f"a number of seconds {lo} to {hi:g} ({what})",
+                   lambda v: math.isfinite(v) and (v > 0 or zero_ok and v == 0) and v <= hi)
+
+
+def duration_s(text: str) -> float:
+    """Vehicle seconds to fly: > 0, at most a day (``guidance.config.MAX_DURATION_S``)."""
+    return _seconds(text, MAX_DURATION_S, "a day of vehicle time")
+
+
+def duration_s_or_0(text: str) -> float:
+    """Vehicle seconds to fly, 0 for until stopped; at most a day."""
+    return _seconds(text, MAX_DURATION_S, "0: until stopped; at most a day of vehicle time",
+                    zero_ok=True)
+
+
+def wait_s(text: str) -> float:
+    """Wall seconds to wait for something: > 0, at most a day."""
+    return _seconds(text, MAX_WAIT_S, "a day")
+
+
+def speedup(text: str) -> float:
+    """Vehicle time per wall time: > 0, at most MAX_SPEEDUP."""
+    return _number(text, float, f"a number > 0 and <= {MAX_SPEEDUP:g}",
+                   lambda v: math.isfinite(v) and 0 < v <= MAX_SPEEDUP)
+
+
+def mavlink_url(text: str) -> str:
+    """A pymavlink connection string: not empty, and for UDP and TCP ``SCHEME:HOST:PORT`` with
+    a port 1..65535 (pymavlink itself exits on a missing port, and a port over 65535 raised
+    only at the first datagram sent). Serial devices and the rest are passed on as given."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a MAVLink connection string (e.g. "
+                                         "udpin:127.0.0.1:14550), got ''")
+    scheme = next((s for s in UDP_TCP_SCHEMES if text.startswith(s)), None)
+    if scheme is None:
+        return text
+    host, sep, port = text[len(scheme):].rpartition(":")        # HOST may be empty: any
+    if not sep or ":" in host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise argparse.ArgumentTypeError(f"must be {scheme}HOST:PORT with a port 1..65535, "
+                                         f"got {text!r}")
+    return text
+
+
+def _writable_dir(path: Path) -> str:
+    """'' when files can be made in ``path``, else why not."""
+    if not path.exists():
+        return f"directory {str(path)!r} does not exist"
+    if not path.is_dir():
+        return f"{str(path)!r} is not a directory"
+    if not os.access(path, os.W_OK | os.X_OK):
+        return f"directory {str(path)!r} is not writable"
+    return ""
+
+
+def output_file(text: str) -> str:
+    """A file to write (a record, a log, a database): its directory must exist and be
+    writable and the path must not be a directory, checked before the work that fills it."""
+    p = Path(text).expanduser()
+    if not text or p.is_dir():
+        raise argparse.ArgumentTypeError(f"must be a file to write, got {text!r}"
+                                         + (" (a directory)" if text else ""))
+    why = _writable_dir(p.parent) or (
+        "" if not p.exists() or os.access(p, os.W_OK) else "the file is not writable")
+    if why:
+        raise argparse.ArgumentTypeError(f"cannot write {text}: {why}")
+    return text
+
+
+def output_dir(text: str) -> str:
+    """A directory to write into (a report): made when missing, so the nearest part of it that
+    exists must be a writable directory."""
+    if not text:
+        raise argparse.ArgumentTypeError("must be a directory to write into, got ''")
+    p = Path(text).expanduser().absolute()
+    existing = next(q for q in (p, *p.parents) if q.exists())
+    why = _writable_dir(existing)
+    if why:
+        raise argparse.ArgumentTypeError(f"cannot write into {text}: {why}")
+    return text

@@ -233,7 +233,7 @@ def add_arguments(p) -> None:
                         "one target at 500 m, one at 200 m, two at 500 m)")
     p.add_argument("--seeds", type=argtypes.seed_range, default=list(range(10)),
                    metavar="A-B", help="seeds, a range A-B or one N (default 0-9)")
-    p.add_argument("--out", default="autopilot_table", metavar="DIR",
+    p.add_argument("--out", default="autopilot_table", type=argtypes.output_dir, metavar="DIR",
                    help="rows.jsonl, table.md and each run's report; a second call with the "
                         "same DIR flies only what is missing (default ./autopilot_table)")
     p.add_argument("--instance", type=argtypes.instance, default=0, metavar="N",

@@ -121,9 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "cores, several minutes)")
     bp.add_argument("--corpus", metavar="FILE", help="corpus file (default: the packaged "
                                                      "guidance/data/bench_corpus.json)")
-    bp.add_argument("--repeats", type=argtypes.positive_int, default=5, metavar="N",
+    bp.add_argument("--repeats", type=argtypes.repeat_count, default=5, metavar="N",
                     help="timed plans per state and planner (default 5, median kept)")
-    bp.add_argument("--processes", type=argtypes.positive_int, metavar="N",
+    bp.add_argument("--processes", type=argtypes.worker_count, metavar="N",
                     help="workers of the corpus rebuild (default: all cores)")
 
     autopilot_table.add_arguments(bsub.add_parser(
@@ -135,16 +135,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
-    e.add_argument("--runs", type=argtypes.positive_int, metavar="N")
-    e.add_argument("--workers", type=argtypes.positive_int, metavar="N")
+    e.add_argument("--runs", type=argtypes.run_count, metavar="N")
+    e.add_argument("--workers", type=argtypes.worker_count, metavar="N")
     e.add_argument("--scheduler", metavar="ADDRESS")
-    e.add_argument("--db", metavar="FILE")
-    e.add_argument("--report", metavar="DIR")
+    e.add_argument("--db", type=argtypes.output_file, metavar="FILE")
+    e.add_argument("--report", type=argtypes.output_dir, metavar="DIR")
     e.add_argument("--json", action="store_true")
 
     r = sub.add_parser("report", help="re-render an experiment's tables and figures")
     r.add_argument("db", metavar="DB")
-    r.add_argument("dir", metavar="DIR")
+    r.add_argument("dir", type=argtypes.output_dir, metavar="DIR")
     return p
 
 

@@ -31,19 +31,20 @@ def build_parser() -> argparse.ArgumentParser:
         prog="guidance",
         description="The guidance daemon: tracks ground targets with "
                     "the vehicle's camera and flies it by SET_ATTITUDE_TARGET (MAVLink 2).")
-    p.add_argument("--mavlink", required=True, metavar="URL",
+    p.add_argument("--mavlink", required=True, type=argtypes.mavlink_url, metavar="URL",
                    help="pymavlink connection string; udp:127.0.0.1:14550 listens there")
     p.add_argument("--config", metavar="FILE", help="configuration YAML (default: built-in)")
-    p.add_argument("--camera", metavar="URL",
+    p.add_argument("--camera", type=argtypes.mavlink_url, metavar="URL",
                    help="a link of its own for the camera's DETECTION_FRAME / DETECTION (a "
                         "camera process, e.g. udpin:127.0.0.1:14600); default: they come on "
                         "the vehicle's link, as from the bundled sim-vehicle")
     p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
                    "--cue-out writes one); default: diffuse around the local origin")
-    p.add_argument("--wait-cue", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--wait-cue", type=argtypes.wait_s, metavar="S",
                    help="wait up to S wall seconds for the --cue file to appear (a camera "
                         "process that places the targets writes it), then start")
-    p.add_argument("--tlog", metavar="FILE", help="write every message received and sent")
+    p.add_argument("--tlog", type=argtypes.output_file, metavar="FILE",
+                   help="write every message received and sent")
     p.add_argument("--signing-key", metavar="FILE", help="MAVLink 2 signing key (32 raw bytes "
                    "or a passphrase, SHA-256 as MAVProxy)")
     p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
@@ -67,8 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the vehicle's system id (default 1)")
     p.add_argument("--sysid", type=argtypes.system_id, default=1, metavar="N",
                    help="our system id (default 1: the vehicle's own, as an onboard computer)")
-    p.add_argument("--record", metavar="FILE", help="write plans, estimates and counters as "
-                                                    "JSON at the end")
+    p.add_argument("--record", type=argtypes.output_file, metavar="FILE",
+                   help="write plans, estimates and counters as JSON at the end")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
 

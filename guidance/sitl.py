@@ -209,16 +209,18 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         "--scenario is its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
-    p.add_argument("--speedup", type=argtypes.positive_number, metavar="X",
+    p.add_argument("--speedup", type=argtypes.speedup, metavar="X",
                    help=f"vehicle time runs X times wall time (default {DEFAULT_SPEEDUP:g} for "
                         f"the bundled vehicle, 10 for a SITL autopilot)")
-    p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--duration", type=argtypes.duration_s, metavar="S",
                    help="vehicle seconds (default: the scenario's duration_s)")
-    p.add_argument("--report", default=DEFAULT_REPORT_DIR, metavar="DIR",
+    p.add_argument("--report", default=DEFAULT_REPORT_DIR, type=argtypes.output_dir,
+                   metavar="DIR",
                    help=f"report directory (default ./{DEFAULT_REPORT_DIR})")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object "
                                                        "on the last line")
-    p.add_argument("--out", action="append", default=[], metavar="URL",
+    p.add_argument("--out", action="append", default=[], type=argtypes.mavlink_url,
+                   metavar="URL",
                    help="also send the sim's telemetry here, to watch in a ground station "
                         "(e.g. udpout:127.0.0.1:14551); repeatable")
     p.add_argument("--vehicle", choices=VEHICLES, default="sim",

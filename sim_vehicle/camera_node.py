@@ -263,10 +263,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="camera-node",
         description="Simulated ground targets and a body-fixed downward camera on any vehicle: "
                     "pose from its telemetry, DETECTION_FRAME/DETECTION to the daemon.")
-    p.add_argument("--pose", required=True, metavar="URL",
+    p.add_argument("--pose", required=True, type=argtypes.mavlink_url, metavar="URL",
                    help="the vehicle's telemetry, e.g. tcp:127.0.0.1:5763 (ArduPlane SITL "
                         "SERIAL2) or udpin:127.0.0.1:14030")
-    p.add_argument("--to", required=True, metavar="URL",
+    p.add_argument("--to", required=True, type=argtypes.mavlink_url, metavar="URL",
                    help="where the frames go, e.g. udpout:127.0.0.1:14600 (the daemon's "
                         "camera link)")
     p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
@@ -274,11 +274,12 @@ def build_parser() -> argparse.ArgumentParser:
                         "built-in); --scenario is its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
-    p.add_argument("--cue-out", metavar="FILE", help="write the initial tracks (the daemon's "
-                                                     "--cue) once the targets are placed")
-    p.add_argument("--record", metavar="FILE", help="write the truth and the frames as JSON at "
-                                                    "the end")
-    p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--cue-out", type=argtypes.output_file, metavar="FILE",
+                   help="write the initial tracks (the daemon's --cue) once the targets are "
+                        "placed")
+    p.add_argument("--record", type=argtypes.output_file, metavar="FILE",
+                   help="write the truth and the frames as JSON at the end")
+    p.add_argument("--duration", type=argtypes.duration_s, metavar="S",
                    help="vehicle seconds after the first frame, then exit (default: until "
                         "stopped)")
     p.add_argument("--signing-key", metavar="FILE",

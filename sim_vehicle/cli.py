@@ -38,10 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="sim-vehicle",
         description="Simulated fixed-wing UAV, ground targets and a "
                     "downward camera, speaking MAVLink 2 (ArduPlane-like, GUIDED).")
-    p.add_argument("--mavlink", required=True, metavar="URL",
+    p.add_argument("--mavlink", required=True, type=argtypes.mavlink_url, metavar="URL",
                    help="pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
                         "daemon listens)")
-    p.add_argument("--out", action="append", default=[], metavar="URL",
+    p.add_argument("--out", action="append", default=[], type=argtypes.mavlink_url, metavar="URL",
                    help="another output (a ground station), e.g. udpout:127.0.0.1:14551; "
                         "repeatable")
     p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
@@ -49,9 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")
-    p.add_argument("--speedup", type=argtypes.positive_number, default=1.0, metavar="X",
+    p.add_argument("--speedup", type=argtypes.speedup, default=1.0, metavar="X",
                    help="vehicle time runs X times wall time (default 1)")
-    p.add_argument("--duration", type=argtypes.nonnegative_number, metavar="S",
+    p.add_argument("--duration", type=argtypes.duration_s_or_0, metavar="S",
                    help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
                         "duration_s)")
     p.add_argument("--signing-key", metavar="FILE",
@@ -60,14 +60,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", choices=("any", "controller", "now"), default="any",
                    help="start the clock on the first peer heartbeat (any, default), on an "
                         "onboard controller's, or now")
-    p.add_argument("--start-timeout", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--start-timeout", type=argtypes.wait_s, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
     p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",
                    help="bank of the loiter after the 3 s attitude-target timeout (sets "
                         "sim.loiter_bank_deg; default: the configuration's, 20)")
-    p.add_argument("--cue-out", metavar="FILE", help="write the scenario's initial tracks "
-                                                     "(the daemon's --cue) and go on")
-    p.add_argument("--record", metavar="FILE", help="write the run's truth as JSON at the end")
+    p.add_argument("--cue-out", type=argtypes.output_file, metavar="FILE",
+                   help="write the scenario's initial tracks (the daemon's --cue) and go on")
+    p.add_argument("--record", type=argtypes.output_file, metavar="FILE",
+                   help="write the run's truth as JSON at the end")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
     return p
 

@@ -13,6 +13,7 @@ import argparse
 import json
 import sys
 
+from guidance import argtypes
 from guidance.argtypes import json_safe
 from guidance.experiment.progress import Progress
 from guidance.experiment.runner import make_executor, run_sweep
@@ -122,30 +123,30 @@ def cmd_report(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The same arguments as ``guidance experiment`` / ``guidance report``."""
-    p = argparse.ArgumentParser(prog="python -m guidance.experiment")
-    sub = p.add_subparsers(dest="command", required=True)
+    p = argtypes.OneLineParser(prog="python -m guidance.experiment")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=argtypes.OneLineParser)
     e = sub.add_parser("experiment", help="run a Monte Carlo sweep")
     e.add_argument("file", metavar="FILE", help="sweep file (YAML, see configs/paper.yaml)")
-    e.add_argument("--runs", type=int, metavar="N", help="runs per configuration")
-    e.add_argument("--workers", type=int, metavar="N", help="local processes (default: cores)")
+    e.add_argument("--runs", type=argtypes.run_count, metavar="N",
+                   help=f"runs per configuration, 1..{argtypes.MAX_RUNS}")
+    e.add_argument("--workers", type=argtypes.worker_count, metavar="N",
+                   help="local processes (default: cores)")
     e.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, tcp://HOST:PORT")
-    e.add_argument("--db", metavar="FILE", help=f"results database (default {DEFAULT_DB})")
-    e.add_argument("--report", metavar="DIR", help="render the report into DIR afterwards")
+    e.add_argument("--db", type=argtypes.output_file, metavar="FILE",
+                   help=f"results database (default {DEFAULT_DB})")
+    e.add_argument("--report", type=argtypes.output_dir, metavar="DIR",
+                   help="render the report into DIR afterwards")
     e.add_argument("--json", action="store_true", help="one JSON object as the last line")
     r = sub.add_parser("report", help="render a database's tables and figures")
     r.add_argument("db", metavar="DB")
-    r.add_argument("dir", metavar="DIR")
+    r.add_argument("dir", type=argtypes.output_dir, metavar="DIR")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    for name in ("runs", "workers"):
-        value = getattr(args, name, None)
-        if value is not None and value < 1:
-            print(f"guidance {args.command}: --{name}: must be an integer >= 1, got {value}",
-                  file=sys.stderr)
-            return EXIT_BAD_INPUT
+    args = argtypes.parse_args(build_parser(), argv)
+    if args is None:
+        return EXIT_BAD_INPUT
     try:
         return cmd_experiment(args) if args.command == "experiment" else cmd_report(args)
     except KeyboardInterrupt:

@@ -5,7 +5,8 @@ A sweep file is YAML with these keys (every one but ``base`` optional, at least 
 
     name: paper                    # a label for the report (default: the file's stem)
     description: ...               # free text, shown in the report
-    runs: 500                      # runs per configuration (``--runs`` overrides)
+    runs: 500                      # runs per configuration, at most 1,000,000 (``--runs``
+                                   # overrides)
     base:                          # Config keys, nested as in configs/default.yaml
       mode: paper
     axes:                          # dotted Config keys -> lists of values; crossed with
@@ -37,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from guidance.argtypes import MAX_RUNS
 from guidance.config import (
     Config,
     ConfigError,
@@ -154,8 +156,8 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
         raise ExperimentError(f"{unknown[0]}: unknown key (allowed: "
                               f"{', '.join(TOP_KEYS)})")
     runs = doc.get("runs", DEFAULT_RUNS)
-    if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
-        raise ExperimentError(f"runs: must be an integer >= 1, got {runs!r}")
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
+        raise ExperimentError(f"runs: must be an integer >= 1 and <= {MAX_RUNS}, got {runs!r}")
     try:
         base = config_from_dict(doc.get("base") or {})
     except ConfigError as exc:
