@@ -54,9 +54,9 @@ class InlineExecutor:
             fut.set_exception(exc)
         return fut
 
-    wait_any = staticmethod(lambda fs: (set(fs), set()))
+    wait_any = staticmethod(lambda fs, timeout_s: (set(fs), set()))
     outcome = staticmethod(LocalExecutor.outcome)
-    cancel = staticmethod(lambda fut: None)
+    cancel = staticmethod(lambda fut: False)
 
     def close(self, cancel=False):
         pass
@@ -184,7 +184,7 @@ class _Interrupting(InlineExecutor):
     def __init__(self, after):
         self.after, self.calls = after, 0
 
-    def wait_any(self, fs):
+    def wait_any(self, fs, timeout_s):
         self.calls += 1
         if self.calls == self.after:
             raise KeyboardInterrupt

@@ -236,3 +236,192 @@ def test_runs_in_a_sweep_file_are_bounded(tmp_path):
         load_sweep(path)
     assert str(exc.value) == (f"{path}: runs: must be an integer >= 1 and <= 1000000, got "
                               f"1000000000000")
+
+
+# ---- sweeps: bounded work lists and the two-Ctrl-C rule -------------------------------------
+
+def _sweep():
+    from guidance.experiment.sweep import sweep_from_dict
+
+    return sweep_from_dict({"runs": 3, "base": {"mode": "paper"},
+                            "axes": {"scenario.altitude_m": [200, 500]}}, "s.yaml")
+
+
+def _row(config_dict, seed) -> dict:
+    """A run's row without flying it (the driver only stores what comes back)."""
+    return {"seed": seed, "energy_wh": 1.0, "error_m_mean": 2.0, "error_m_per_target": [2.0],
+            "observed_pct": [50.0], "observed_pct_mean": 50.0, "all_observed": 1,
+            "lost_at_end": 0, "plans": 1, "plan_ms_mean": 1.0, "plan_ms_median": 1.0,
+            "plan_ms_max": 1.0, "cpu_s": 0.0, "wall_s": 0.0, "host": "test"}
+
+
+def _store(path):
+    from guidance.experiment.store import Store
+
+    store = Store.open(path)
+    store.add_sweep(_sweep(), "test", "test")
+    return store
+
+
+def test_the_missing_runs_of_a_million_run_sweep_are_not_listed_at_once(tmp_path):
+    """--runs 1000000000000 grew memory at 170-280 MB/s: every missing (configuration, seed)
+    was listed before the first run. At the bound (a million) they are made as they are taken."""
+    import itertools
+    import tracemalloc
+
+    from guidance.argtypes import MAX_RUNS
+    from guidance.experiment.runner import missing_runs
+
+    sweep = _sweep()
+    with _store(tmp_path / "m.sqlite") as store:
+        store.insert_run(dict(_row(None, 1), config_hash=sweep.configs[0].hash,
+                              finished_unix=0.0))
+        tracemalloc.start()
+        try:
+            n, pairs = missing_runs(sweep, store, MAX_RUNS)
+            first = list(itertools.islice(pairs, 4))
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert n == 2 * MAX_RUNS - 1
+    assert first == [(0, 0), (1, 0), (1, 1), (0, 2)]            # seed-major, seed 1 of 0 done
+    assert peak < 1_000_000                                      # a list of them is ~190 MB
+
+
+def test_stop_request_counts_sigint_and_puts_the_handler_back():
+    import signal
+
+    from guidance.experiment.stop import StopRequest
+
+    before = signal.getsignal(signal.SIGINT)
+    stop = StopRequest()
+    with stop.on_sigint():
+        signal.raise_signal(signal.SIGINT)
+        assert stop.finishing and not stop.now
+        signal.raise_signal(signal.SIGINT)
+        assert stop.now
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+class _HeldExecutor:
+    """A duck-typed executor whose runs finish one per wait, oldest first. ``press_at``: the
+    n-th run whose outcome is taken gets a real SIGINT to this process meanwhile, as a Ctrl-C
+    may land at any instant of the driver's loop."""
+
+    workers, description, kind = 1, "held", "held"
+
+    def __init__(self, press_at: int | None = None):
+        self.pending, self.seeds, self.outcomes = [], [], 0
+        self.press_at, self.pressed, self.submits_after_press = press_at, False, 0
+
+    def submit(self, fn, *args):
+        import concurrent.futures as cf
+
+        fut = cf.Future()
+        self.pending.append((fut, fn, args))
+        self.seeds.append(args[1])
+        self.submits_after_press += self.pressed
+        return fut
+
+    def wait_any(self, fs, timeout_s=None):
+        fut, fn, args = self.pending.pop(0)
+        fut.set_result(fn(*args))
+        return {fut}, set(fs) - {fut}
+
+    def outcome(self, fut):
+        import signal
+
+        from guidance.experiment.runner import LocalExecutor
+
+        self.outcomes += 1
+        if self.outcomes == self.press_at:
+            self.pressed = True
+            signal.raise_signal(signal.SIGINT)
+        return LocalExecutor.outcome(fut)
+
+    cancel = staticmethod(lambda fut: False)
+
+    def close(self, cancel=False):
+        self.closed_now = cancel
+
+
+@pytest.mark.scenario
+def test_first_ctrl_c_finishes_the_runs_in_flight_keeps_every_row_and_starts_none(tmp_path):
+    """Before, the Ctrl-C was a KeyboardInterrupt wherever it landed: here, while a finished
+    run was being taken, whose row was then lost."""
+    from guidance.experiment.runner import run_sweep
+
+    sweep = _sweep()
+    with _store(tmp_path / "c.sqlite") as store:
+        ex = _HeldExecutor(press_at=2)
+        out = run_sweep(sweep, store, 3, ex, run_fn=_row)
+        assert out.interrupted and ex.submits_after_press == 0 and not ex.closed_now
+        # a window of 4, topped up to 5 before the press; the 5 finished, all kept; not the 6th
+        assert len(ex.seeds) == ex.outcomes == 5
+        assert out.runs_done == out.runs_total == 5
+        again = run_sweep(sweep, store, 3, _HeldExecutor(), run_fn=_row)
+        assert again.runs_done == 1 and again.runs_total == 6 and not again.interrupted
+
+
+def _slow_row(config_dict, seed):
+    """Seed 0 at once; the others mark that they run (the worker's pid) and take 30 s."""
+    import os
+    import time
+    from pathlib import Path
+
+    if seed == 0:
+        return _row(config_dict, seed)
+    Path(os.environ["HOSTILE_RUNNING_DIR"], str(os.getpid())).write_text(str(seed))
+    time.sleep(30.0)
+    return _row(config_dict, seed)
+
+
+@pytest.mark.scenario
+def test_second_ctrl_c_stops_now_and_its_workers_with_them(tmp_path, monkeypatch):
+    """Real worker processes, because they are the point: after two Ctrl-C the driver used to
+    shut the pool down without its workers, and the exit then waited on their runs (an hour
+    for a long one). Now the second Ctrl-C kills them and every finished row stays."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from guidance.experiment.runner import LocalExecutor, run_sweep
+
+    running = tmp_path / "running"
+    running.mkdir()
+    monkeypatch.setenv("HOSTILE_RUNNING_DIR", str(running))
+    pressed: dict = {}
+
+    def ctrl_c_twice():
+        give_up = time.monotonic() + 60
+        while not any(running.iterdir()):
+            if time.monotonic() > give_up:
+                return                      # no run started: press nothing (the test fails)
+            time.sleep(0.05)
+        pressed["worker"] = int(next(running.iterdir()).name)
+        os.kill(os.getpid(), signal.SIGINT)        # run_sweep is waiting on a 30 s run
+        time.sleep(0.5)
+        pressed["t"] = time.monotonic()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    presser = threading.Thread(target=ctrl_c_twice, daemon=True)
+    sweep = _sweep()
+    with _store(tmp_path / "k.sqlite") as store:
+        executor = LocalExecutor(1)
+        presser.start()
+        out = run_sweep(sweep, store, 3, executor, run_fn=_slow_row)
+        stopped = time.monotonic()
+        presser.join(timeout=5)
+        assert "t" in pressed, "no run started in 60 s"
+        assert out.interrupted and stopped - pressed["t"] < 10.0
+        assert out.runs_total == out.runs_done == 2         # seed 0 of each configuration
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            try:
+                os.kill(pressed["worker"], 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("the worker still runs after the second Ctrl-C")

@@ -10,7 +10,9 @@ The driver (``run_sweep``) lives in one process and is the only writer of the da
 keeps a bounded window of runs in flight, writes and commits each row as it arrives, and
 orders the work seed-major (seed 0 of every configuration, then seed 1, ...) so that an
 interrupted sweep has a balanced sample of every configuration. A failed run writes no row
-(a rerun retries it); after ``MAX_FAILURES`` failures nothing new is started.
+(a rerun retries it); after ``MAX_FAILURES`` failures nothing new is started. Ctrl-C follows
+``guidance.experiment.stop``: the first finishes the runs in flight and stops, the second
+stops now (the local workers are killed; their runs write nothing); every finished row stays.
 """
 
 from __future__ import annotations
@@ -23,16 +25,19 @@ import socket
 import threading
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 
 from guidance.config import config_from_dict
 from guidance.experiment.progress import Progress
+from guidance.experiment.stop import StopRequest
 from guidance.experiment.store import Store
 from guidance.experiment.sweep import ExperimentError, Sweep
 
 MAX_FAILURES = 10
 SCHEDULER_TIMEOUT_S = 10.0
+POLL_S = 0.25                 # the driver's longest wait: how soon it sees a Ctrl-C
 
 
 def run_one(config_dict: dict, seed: int) -> dict:
@@ -93,8 +98,9 @@ class LocalExecutor:
     def submit(self, fn, *args):
         return self.pool.submit(fn, *args)
 
-    def wait_any(self, futures):
-        done, pending = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
+    def wait_any(self, futures, timeout_s: float):
+        """(done, pending) once one is done, or after ``timeout_s`` (maybe none done)."""
+        done, pending = cf.wait(futures, timeout=timeout_s, return_when=cf.FIRST_COMPLETED)
         return done, pending
 
     @staticmethod
@@ -108,11 +114,21 @@ class LocalExecutor:
         return None, _error_text(exc)
 
     @staticmethod
-    def cancel(fut) -> None:
-        fut.cancel()                          # only runs not yet started
+    def cancel(fut) -> bool:
+        return fut.cancel()                   # only runs not yet started
 
     def close(self, cancel: bool = False) -> None:
-        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        """Wait for the workers to finish; ``cancel``: stop now, the workers killed mid-run
+        (a pool only joins its workers, so a run left going would hold up the exit)."""
+        if cancel:
+            # no public handle on the workers before Python 3.14's terminate_workers()
+            terminate = getattr(self.pool, "terminate_workers", None)
+            if terminate is not None:
+                terminate()
+            else:
+                for proc in list((self.pool._processes or {}).values()):
+                    proc.terminate()
+        self.pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 class DaskExecutor:
@@ -144,9 +160,12 @@ class DaskExecutor:
         self._completed.add(fut)
         return fut
 
-    def wait_any(self, futures):
-        first = next(self._completed)                  # blocks until one is done
-        done = {first, *self._completed.next_batch(block=False)}
+    def wait_any(self, futures, timeout_s: float):
+        """(done, pending) once one is done, or after ``timeout_s`` (maybe none done)."""
+        give_up = time.monotonic() + timeout_s
+        while not self._completed.has_ready() and time.monotonic() < give_up:
+            time.sleep(0.01)                   # as_completed has no wait with a timeout
+        done = set(self._completed.next_batch(block=False))
         return done, set(futures) - done
 
     @staticmethod
@@ -162,10 +181,12 @@ class DaskExecutor:
         return None, _error_text(exc)
 
     @staticmethod
-    def cancel(fut) -> None:
+    def cancel(fut) -> bool:
         """Nothing: a client cannot tell queued from running, and the window is short."""
+        return False
 
     def close(self, cancel: bool = False) -> None:
+        """Closing the client releases its futures: the scheduler drops the runs left."""
         self.client.close()
 
 
@@ -200,24 +221,32 @@ class SweepOutcome:
         return self.runs_done / self.wall_s if self.wall_s > 0 else 0.0
 
 
-def missing_runs(sweep: Sweep, store: Store, runs: int) -> list[tuple[int, int]]:
-    """(configuration index, seed) pairs with no row yet, seed-major."""
+def missing_runs(sweep: Sweep, store: Store, runs: int) -> tuple[int, Iterator[tuple[int, int]]]:
+    """How many (configuration index, seed) pairs have no row yet, and those pairs, seed-major
+    (made as they are taken: a million runs of a sweep cost no list of a million)."""
     done = [store.done_seeds(c.hash) for c in sweep.configs]
-    return [(ci, seed) for seed in range(runs) for ci in range(len(sweep.configs))
-            if seed not in done[ci]]
+    n_missing = sum(runs - sum(1 for s in d if s < runs) for d in done)
+    pairs = ((ci, seed) for seed in range(runs) for ci in range(len(sweep.configs))
+             if seed not in done[ci])
+    return n_missing, pairs
 
 
 def run_sweep(sweep: Sweep, store: Store, runs: int, executor, progress: Progress | None = None,
               run_fn: Callable = run_one) -> SweepOutcome:
-    """Run every missing (configuration, seed < ``runs``) of ``sweep`` and store the rows."""
-    todo = missing_runs(sweep, store, runs)
-    out = SweepOutcome(runs_todo=len(todo), runs_expected=runs * len(sweep.configs),
+    """Run every missing (configuration, seed < ``runs``) of ``sweep`` and store the rows;
+    Ctrl-C (SIGINT) as ``guidance.experiment.stop`` says."""
+    n_todo, todo = missing_runs(sweep, store, runs)
+    out = SweepOutcome(runs_todo=n_todo, runs_expected=runs * len(sweep.configs),
                        workers=executor.workers, executor=executor.description)
     dicts = [c.cfg.to_dict() for c in sweep.configs]
     window = max(4, 2 * executor.workers)
     t0 = time.perf_counter()
     inflight: dict = {}
-    nxt = 0
+    stop = StopRequest()
+
+    def note(text: str) -> None:
+        if progress:
+            progress.note(text)
 
     def collect(done) -> None:
         for fut in done:
@@ -226,9 +255,7 @@ def run_sweep(sweep: Sweep, store: Store, runs: int, executor, progress: Progres
             if err is not None:
                 if err != "CancelledError":
                     out.failures.append((sweep.configs[ci].label, seed, err))
-                    if progress:
-                        progress.note(f"run failed: {sweep.configs[ci].label}, seed {seed}: "
-                                      f"{err}")
+                    note(f"run failed: {sweep.configs[ci].label}, seed {seed}: {err}")
                 continue
             row = dict(row, config_hash=sweep.configs[ci].hash, finished_unix=time.time())
             if store.insert_run(row):
@@ -236,38 +263,45 @@ def run_sweep(sweep: Sweep, store: Store, runs: int, executor, progress: Progres
             if progress:
                 progress.update(1)
 
-    try:
-        while nxt < len(todo) or inflight:
-            while (nxt < len(todo) and len(inflight) < window
-                   and len(out.failures) < MAX_FAILURES):
-                ci, seed = todo[nxt]
-                inflight[executor.submit(run_fn, dicts[ci], seed)] = (ci, seed)
-                nxt += 1
-            if not inflight:
+    def step() -> bool:
+        """Start what the window allows (nothing once stopping), collect what has finished;
+        False when nothing is left in flight."""
+        while not stop.finishing and len(inflight) < window \
+                and len(out.failures) < MAX_FAILURES:
+            item = next(todo, None)
+            if item is None:
                 break
-            done, _ = executor.wait_any(set(inflight))
-            collect(done)
-    except cf.process.BrokenProcessPool as exc:
-        # a worker died (killed, out of memory): what finished is stored; stop cleanly
-        out.fatal = f"a worker process died ({_error_text(exc)})"
-        executor.close(cancel=True)
-    except KeyboardInterrupt:
-        # keep what the workers are finishing: cancel the runs not started, store the rest
-        out.interrupted = True
+            ci, seed = item
+            inflight[executor.submit(run_fn, dicts[ci], seed)] = (ci, seed)
+        if not inflight:
+            return False
+        done, _ = executor.wait_any(set(inflight), POLL_S)
+        collect(done)
+        return True
+
+    told = 0
+    with stop.on_sigint():
         try:
-            for fut in list(inflight):
-                executor.cancel(fut)
-            if progress and inflight:
-                progress.note("interrupted: storing the runs in flight "
-                              "(Ctrl-C again to drop them)")
-            while inflight:
-                done, _ = executor.wait_any(set(inflight))
-                collect(done)
-        except KeyboardInterrupt:
-            pass
-        executor.close(cancel=True)
-    else:
-        executor.close()
+            while not stop.now:
+                if stop.presses > told:          # the first Ctrl-C: drop what has not started
+                    told = stop.presses
+                    for fut in [f for f in inflight if executor.cancel(f)]:
+                        del inflight[fut]
+                    note(f"Ctrl-C: finishing the {len(inflight)} runs in flight, then stopping "
+                         f"(Ctrl-C again to stop now); every finished run is kept")
+                try:
+                    if not step():
+                        break
+                except KeyboardInterrupt:       # raised by an executor, or off the main thread
+                    stop.press()
+        except BrokenProcessPool as exc:    # (cf.process is there only once a pool was made)
+            # a worker died (killed, out of memory): what finished is stored; stop cleanly
+            out.fatal = f"a worker process died ({_error_text(exc)})"
+    out.interrupted = stop.finishing
+    if stop.now:
+        note(f"Ctrl-C again: stopping now; {len(inflight)} runs in flight dropped, every "
+             f"finished run is kept")
+    executor.close(cancel=stop.now or bool(out.fatal))
     out.wall_s = time.perf_counter() - t0
     out.runs_total = store.count([c.hash for c in sweep.configs], runs)
     return out
