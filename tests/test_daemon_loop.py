@@ -303,10 +303,10 @@ def test_plan_deadline_flag_sets_the_config_key(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("daemon:\n  plan_deadline_s: 0.8\n")
     parse = build_parser().parse_args
-    assert configuration(parse(["--mavlink", "udp:x"])).daemon.plan_deadline_s == 0.5
-    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path)])) \
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550"])).daemon.plan_deadline_s == 0.5
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550", "--config", str(path)])) \
         .daemon.plan_deadline_s == 0.8
-    assert configuration(parse(["--mavlink", "udp:x", "--config", str(path),
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550", "--config", str(path),
                                 "--plan-deadline", "1.5"])).daemon.plan_deadline_s == 1.5
 
 

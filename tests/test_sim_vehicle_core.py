@@ -140,8 +140,8 @@ def test_loiter_bank_flag_sets_the_config_key(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("sim:\n  loiter_bank_deg: 15\n")
     parse = build_parser().parse_args
-    assert configuration(parse(["--mavlink", "udp:x"])).sim.loiter_bank_deg == 20.0
-    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path)])) \
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550"])).sim.loiter_bank_deg == 20.0
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550", "--scenario", str(path)])) \
         .sim.loiter_bank_deg == 15.0
-    assert configuration(parse(["--mavlink", "udp:x", "--scenario", str(path),
+    assert configuration(parse(["--mavlink", "udp:127.0.0.1:14550", "--scenario", str(path),
                                 "--loiter-bank-deg", "25"])).sim.loiter_bank_deg == 25.0
