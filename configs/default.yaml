@@ -4,6 +4,9 @@
 # Sources: "paper VII" etc. = sections of the paper ("Fuel Efficient Moving Target Tracking
 # using POMDP with Limited FOV Sensor"); "SPEC" = a value the project spec pins where the paper
 # is silent (see README, "The model"); "ours" = our choice, with the reason.
+# Every number has bounds no real use comes near (guidance/config.py says each): a run lasts
+# one planning step to a day of vehicle time, an in-process run takes at most 1,000,000 physics
+# steps, time steps are at least 1 ms, speeds at most 100 m/s, |origin.lat_deg| at most 85.
 
 # paper: the paper's model exactly; robust: expected detection (p_vis) in the planner and
 # negative information in the tracker (SPEC, "Two modes"; robust is the product's default)

@@ -425,3 +425,15 @@ def test_second_ctrl_c_stops_now_and_its_workers_with_them(tmp_path, monkeypatch
             time.sleep(0.05)
         else:
             pytest.fail("the worker still runs after the second Ctrl-C")
+
+
+def test_a_yaml_file_too_big_to_be_a_configuration_is_refused_unread(tmp_path, monkeypatch):
+    from guidance import config
+
+    monkeypatch.setattr(config, "MAX_YAML_BYTES", 64)
+    path = tmp_path / "big.yaml"
+    path.write_text("extra:\n" + "  - {}\n" * 20)
+    with pytest.raises(ConfigError) as exc:
+        read_yaml(path)
+    size = path.stat().st_size
+    assert str(exc.value) == f"{path}: {size} bytes; a YAML file here must be at most 64"
