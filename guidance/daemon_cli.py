@@ -32,16 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "flies it by SET_ATTITUDE_TARGET (MAVLink 2).",
         {"--mavlink": "pymavlink connection string; udp:127.0.0.1:14550 listens there"})
     argtypes.add_config(p)
-    p.add_argument("--camera", metavar="URL",
+    p.add_argument("--camera", type=argtypes.mavlink_url, metavar="URL",
                    help="a link of its own for the camera's DETECTION_FRAME / DETECTION (a "
                         "camera process, e.g. udpin:127.0.0.1:14600); default: they come on "
                         "the vehicle's link, as from the bundled sim-vehicle")
-    argtypes.add_files(p, {
-        "--cue": "initial belief of the targets (sim-vehicle --cue-out writes one); default: "
-                 "diffuse around the local origin",
+    p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
+                   "--cue-out writes one); default: diffuse around the local origin")
+    argtypes.add_outputs(p, {
         "--tlog": "write every message received and sent",
         "--record": "write plans, estimates and counters as JSON at the end"})
-    p.add_argument("--wait-cue", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--wait-cue", type=argtypes.wait_s, metavar="S",
                    help="wait up to S wall seconds for the --cue file to appear (a camera "
                         "process that places the targets writes it), then start")
     argtypes.add_signing_key(p)

@@ -270,10 +270,10 @@ def build_parser() -> argparse.ArgumentParser:
     argtypes.add_config(p, "scenario, camera, planner.step_s", old_name=True)
     argtypes.add_seed(p)
     argtypes.add_signing_key(p)
-    argtypes.add_files(p, {
+    argtypes.add_outputs(p, {
         "--cue-out": "write the initial tracks (the daemon's --cue) once the targets are placed",
         "--record": "write the truth and the frames as JSON at the end"})
-    p.add_argument("--duration", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--duration", type=argtypes.duration_s, metavar="S",
                    help="vehicle seconds after the first frame, then exit (default: until "
                         "stopped)")
     p.add_argument("--system", type=argtypes.system_id, default=SYSID, metavar="N",

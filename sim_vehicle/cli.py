@@ -38,26 +38,26 @@ def build_parser() -> argparse.ArgumentParser:
                        "speaking MAVLink 2 (ArduPlane-like, GUIDED).",
         {"--mavlink": "pymavlink connection string, e.g. udpout:127.0.0.1:14550 (where the "
                       "daemon listens)"})
-    p.add_argument("--out", action="append", default=[], metavar="URL",
+    p.add_argument("--out", action="append", default=[], type=argtypes.mavlink_url, metavar="URL",
                    help="another output (a ground station), e.g. udpout:127.0.0.1:14551; "
                         "repeatable")
     argtypes.add_config(p, old_name=True)
     argtypes.add_seed(p)
-    p.add_argument("--speedup", type=argtypes.positive_number, default=1.0, metavar="X",
+    p.add_argument("--speedup", type=argtypes.speedup, default=1.0, metavar="X",
                    help="vehicle time runs X times wall time (default 1)")
-    p.add_argument("--duration", type=argtypes.nonnegative_number, metavar="S",
+    p.add_argument("--duration", type=argtypes.duration_s_or_0, metavar="S",
                    help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
                         "duration_s)")
     argtypes.add_signing_key(p, "unsigned and wrongly signed commands are then refused")
     p.add_argument("--start", choices=("any", "controller", "now"), default="any",
                    help="start the clock on the first peer heartbeat (any, default), on an "
                         "onboard controller's, or now")
-    p.add_argument("--start-timeout", type=argtypes.positive_number, metavar="S",
+    p.add_argument("--start-timeout", type=argtypes.wait_s, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
     p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",
                    help="bank of the loiter after the 3 s attitude-target timeout (sets "
                         "sim.loiter_bank_deg; default: the configuration's, 20)")
-    argtypes.add_files(p, {
+    argtypes.add_outputs(p, {
         "--cue-out": "write the scenario's initial tracks (the daemon's --cue) and go on",
         "--record": "write the run's truth as JSON at the end"})
     return p

@@ -280,7 +280,7 @@ def test_a_program_flag_sets_its_config_key_over_the_file(tmp_path, program, con
     parse = mod.build_parser().parse_args
 
     def got(*argv):
-        return getattr(getattr(configuration(parse(["--mavlink", "udp:x", *argv]),
+        return getattr(getattr(configuration(parse(["--mavlink", "udp:127.0.0.1:14550", *argv]),
                                              mod.FLAG_KEYS), section), key)
 
     assert got() == default
