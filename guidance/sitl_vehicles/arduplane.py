@@ -121,7 +121,7 @@ class ArduPlaneSitl(SitlVehicle):
                                        f"({self.log_tail()})")
             time.sleep(0.1)
         self.gcs.start(connect_backstop_s)
-        self.gcs.ready(STREAMS_HZ, 30, connect_backstop_s)
+        self._session_ready(STREAMS_HZ, 30, connect_backstop_s)
 
     # ---- flight -------------------------------------------------------------------------
     def _backstop(self, vehicle_s: float) -> float:

@@ -33,7 +33,6 @@ from bridge.codec import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     MAV_RESULT_ACCEPTED,
     MAV_TYPE_GCS,
-    MSG_ID,
     encode_command_long,
     encode_heartbeat,
     encode_set_message_interval,
@@ -175,15 +174,6 @@ class GcsSession:
                                         daemon=True)
         self._thread.start()
         return self
-
-    def ready(self, streams_hz: dict[str, float], wait_vehicle_s: float,
-              backstop_s: float) -> None:
-        """Wait for the vehicle's heartbeat and a timestamped message, then ask for its streams
-        (message name -> Hz)."""
-        self.wait_until(lambda s: s.system_id is not None and s.t_s is not None,
-                        wait_vehicle_s, backstop_s, "a HEARTBEAT and a timestamped message")
-        for name, hz in streams_hz.items():
-            self.set_message_interval(MSG_ID[name], hz)
 
     def close(self) -> None:
         self._stop.set()

@@ -15,6 +15,8 @@ import subprocess
 import time
 from pathlib import Path
 
+from bridge.codec import MSG_ID
+
 log = logging.getLogger(__name__)
 
 STOP_GRACE_S = 5.0
@@ -99,6 +101,16 @@ class SitlVehicle:
         self._log_file = None
 
     # ---- the interface ------------------------------------------------------------------
+    def _session_ready(self, streams_hz: dict[str, float], wait_vehicle_s: float,
+                       backstop_s: float) -> None:
+        """Wait for the vehicle's heartbeat and a timestamped message on the GCS session, then
+        ask for its streams (message name -> Hz)."""
+        g = self._gcs()
+        g.wait_until(lambda s: s.system_id is not None and s.t_s is not None, wait_vehicle_s,
+                     backstop_s, "a HEARTBEAT and a timestamped message")
+        for name, hz in streams_hz.items():
+            g.set_message_interval(MSG_ID[name], hz)
+
     def _gcs(self):
         """The GCS session (a ``GcsSession``), or ``SitlVehicleError`` before ``start``."""
         if self.gcs is None:

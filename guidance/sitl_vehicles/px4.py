@@ -180,7 +180,7 @@ class Px4Sitl(SitlVehicle):
         super().start()
         self.gcs = GcsSession(self.gcs_url, heartbeat_hz=2.0, alive=self.alive,
                               name=f"px4-{self.instance}").start(connect_backstop_s)
-        self.gcs.ready(GCS_STREAMS_HZ, 60, connect_backstop_s)
+        self._session_ready(GCS_STREAMS_HZ, 60, connect_backstop_s)
 
     # ---- flight -------------------------------------------------------------------------
     def mode_name(self) -> str | None:
