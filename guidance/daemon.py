@@ -6,7 +6,8 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
 ``VehicleClock``, and step the ``GuidanceController`` (tracker and planner):
 
 - each camera frame (DETECTION_FRAME + its DETECTIONs, assembled; on the vehicle's link or on
-  ``camera_link``, since ArduPlane forwards no dialect message) steps the tracker;
+  ``camera_link``, since ArduPlane forwards no dialect message) steps the tracker; the mission
+  starts on the camera's frame grid (``guidance.mission_start``);
 - every ``planner.replan_period_s`` (4 s) of vehicle time, once that instant's frame is in (or
   ``frame_wait_s`` has passed), a plan from the vehicle's state at that instant
   (``guidance.vehicle_state``: its own frame, measured airspeed and height above home; a
@@ -54,6 +55,7 @@ from guidance.daemon_settings import DaemonCounters, DaemonSettings
 from guidance.frame_intake import FrameGate, FrameIntake, pose_at
 from guidance.freshness import MaxAges
 from guidance.handover import Handover
+from guidance.mission_start import MissionStart
 from guidance.models.kinematics import uav_step
 from guidance.plan_ledger import PlanLedger
 from guidance.speed_height import SpeedHeightController
@@ -103,6 +105,7 @@ class Daemon:
         self._next_flight_s = 0.0
         self._stop = False
         self.hold = hold                  # no mission until ``release`` (the cue is coming)
+        self.start_rule = MissionStart(camera_link is not None, cfg.camera.frame_period_s)
         self.samples: list = []
         self.ledger = PlanLedger(cfg.daemon.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
@@ -178,8 +181,9 @@ class Daemon:
             return
         if mtype in STAMPED and not self._stamp(value.time_boot_s):
             return
-        if mtype == "DETECTION_FRAME" and not self.ctl.started:
-            return                     # a frame maps to the vehicle's timeline: none yet
+        if mtype == "DETECTION_FRAME" and not self.ctl.started and not (
+                self.start_rule.camera_apart and self.clock.now_s is not None):
+            return        # on the timeline once started, or to start on (a camera of its own)
         v = self.vehicle
         if mtype == "HEARTBEAT":
             self._on_vehicle_heartbeat(value)
@@ -201,8 +205,9 @@ class Daemon:
             self._on_frame_part(value)
         elif mtype == "TIMESYNC" and value.tc1_s is not None:     # an answer to ours
             self.time.synced(value.tc1_s, value.ts1_s, self.wall())
-        if not self.ctl.started and not self.hold and v.latest is not None:
-            self._start_mission(v.latest.t_s)
+        if not self.ctl.started and not self.hold and v.latest is not None and \
+                (start := self.start_rule.on_position(v.latest.t_s)) is not None:
+            self._start_mission(*start)
         self._say_notes()
 
     def _say_notes(self) -> None:
@@ -249,16 +254,16 @@ class Daemon:
             self._event(t, "reboot")
             self.frames.reset()
             self.vehicle.clear()
-            self._start_mission(t, st.away_s)
+            self._start_mission(t, away_s=st.away_s)
         elif st.first:
             self._next_hb_v = t
         return True
 
-    def _start_mission(self, t_s: float, away_s: float | None = None) -> None:
-        """(Re)start the tracker and the schedule at vehicle time ``t_s``: the first time once
-        the vehicle gave a position; after a reboot (``away_s``) from the tracker's belief."""
+    def _start_mission(self, t_s: float, why: str = "", away_s: float | None = None) -> None:
+        """(Re)start the tracker and the schedule at vehicle time ``t_s``: the first time as
+        ``guidance.mission_start`` says (``why``); after a reboot from the tracker's belief."""
         if not self.ctl.started:
-            log.info("t=%.2f s: first position from the vehicle; mission clock starts", t_s)
+            log.info("t=%.2f s: %s; mission clock starts", t_s, why)
         if away_s is not None and self.ctl.started:
             self.ctl.resume(t_s, away_s)
         else:
@@ -298,6 +303,9 @@ class Daemon:
         for note in self.frames.notes:
             log.warning(note)
         self.frames.notes.clear()
+        if frame is not None and not self.ctl.started and not self.hold and \
+                (start := self.start_rule.on_frame(frame.t_s)) is not None:
+            self._start_mission(*start)                            # plans on the frame grid
         if frame is None or not self.ctl.started:
             return
         self.counters.frames += 1
@@ -480,11 +488,7 @@ class Daemon:
 
     def _status(self, now: float) -> None:
         self._next_status_s = now + self.settings.status_every_s
-        means, covs = self.ctl.estimate(now)
-        sd = ", ".join(f"{math.sqrt(np.trace(c[:2, :2])):.0f}" for c in covs)
-        log.info("t=%.0f s: %s, %d plans (%d late), %d commands, %d frames, track sd %s m",
-                 now, self.handover.state, len(self.plans), self.ledger.late,
-                 self.counters.commands_sent, self.counters.frames, sd)
+        log.info("%s", daemon_record.status_line(self, now))
 
     # ---- the record ---------------------------------------------------------------------
     def summary(self) -> dict:

@@ -1,10 +1,13 @@
-"""The daemon's record: its summary (counters, clock, frames, link, plans) and the JSON
-record ``--record PATH`` writes (summary, samples, plans, events, flight). Reads a
+"""The daemon's record: its summary (counters, clock, frames, link, plans), the JSON record
+``--record PATH`` writes (summary, samples, plans, events, flight) and its status line. Reads a
 ``guidance.daemon.Daemon``, changes nothing."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict
+
+import numpy as np
 
 CLOCK_COUNTERS = ("reboots", "reordered", "held", "jumps", "rejected")
 
@@ -28,6 +31,15 @@ def summary(d) -> dict:
         "freshness": {**d.vehicle.freshness.snapshot(), "old_frames": d.vehicle.old_frames},
         **asdict(d.counters),
     }
+
+
+def status_line(d, now: float) -> str:
+    """The log's periodic line: the handover state, plans (late), commands, frames, and each
+    track's position sd at ``now``."""
+    _, covs = d.ctl.estimate(now)
+    sd = ", ".join(f"{math.sqrt(np.trace(c[:2, :2])):.0f}" for c in covs)
+    return (f"t={now:.0f} s: {d.handover.state}, {len(d.plans)} plans ({d.ledger.late} late), "
+            f"{d.counters.commands_sent} commands, {d.counters.frames} frames, track sd {sd} m")
 
 
 def record(d) -> dict:

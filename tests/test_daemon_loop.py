@@ -61,9 +61,10 @@ class Clock:
 class ScriptedVehicle:
     """Telemetry of a world stepped level at constant speed, 20x faster than the fake wall."""
 
-    def __init__(self, cfg, daemon: Daemon, link: FakeLink, wall: Clock, mode=0):
+    def __init__(self, cfg, daemon: Daemon, link: FakeLink, wall: Clock, mode=0, camera=None):
         self.world = SimWorld(cfg, 0)
         self.d, self.link, self.wall = daemon, link, wall
+        self.camera = camera or link       # a camera of its own: its frames on its own link
         self.mode = mode
         self.local = True                  # False: GLOBAL_POSITION_INT only
         self.hud = True                    # False: no VFR_HUD (PX4's NaN airspeed is refused)
@@ -98,11 +99,15 @@ class ScriptedVehicle:
                                                        0.5, 800.0, 0.0)))
             if w.frame_due():
                 frame, _, seq = w.observe()
-                msgs += [_from(m, 100) for m in detections.encode_frame(
+                parts = [_from(m, 100) for m in detections.encode_frame(
                     frame, seq, u.north_m, u.east_m, 500.0, u.bank_rad, 0.0, u.heading_rad)]
+                if self.camera is self.link:
+                    msgs += parts                  # in order with the state, as sim-vehicle's
+                else:
+                    self.camera.inbox.extend(parts)
             for m in msgs:
                 self.link.inbox.append(m)
-            while self.link.inbox:
+            while self.link.inbox or self.camera.inbox:
                 self.d.step(self.wall())
             self.d.step(self.wall())
             w.advance(0.0, 0.0)
@@ -330,3 +335,44 @@ def test_px4_without_airspeed_keeps_its_setpoints_on_the_ground_speed(caplog):
     assert all(0.0 < c.thrust <= 1.0 for c in sent)
     said = [r for r in caplog.records if "ground speed" in r.getMessage()]
     assert len(said) == 1
+
+
+@pytest.mark.parametrize("camera_apart", [False, True])
+def test_with_a_camera_of_its_own_the_mission_starts_on_its_frame_grid(camera_apart):
+    """Released at 5.3 s between two frames (at 4 and 6 s): on the vehicle's link the mission
+    starts at the next position, as before; with a camera link of its own it starts at the
+    camera's next frame, 6 s, and every plan instant is a frame instant (the planner's frame
+    k+1 is the one at the end of step k: on ArduPlane SITL the frames came 0.44 s into each
+    step, in the next bank)."""
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
+    link, camera, wall = FakeLink(), FakeLink(), Clock()
+    prior = SimWorld(cfg, 0).prior()
+    d = Daemon(link, cfg, prior, DaemonSettings(), wall_clock=wall, hold=True,
+               camera_link=camera if camera_apart else None)
+    v = ScriptedVehicle(cfg, d, link, wall, codec.ARDUPLANE_MODE_GUIDED,
+                        camera=camera if camera_apart else None)
+    v.fly(5.3)
+    d.release(prior)
+    v.fly(13.0)
+    starts = [p["t_s"] for p in d.plans]
+    if camera_apart:
+        assert starts[0] == pytest.approx(6.0, abs=1e-6)
+        assert all(abs(t / 2.0 - round(t / 2.0)) < 1e-6 for t in starts), starts
+    else:
+        assert 5.1 < starts[0] < 5.45 and abs(starts[0] - 6.0) > 0.5   # its position's time
+    assert len(starts) >= 3 and d.counters.frames >= 5
+
+
+def test_with_a_camera_that_sends_nothing_the_mission_starts_two_periods_late(caplog):
+    cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
+    link, camera, wall = FakeLink(), FakeLink(), Clock()
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(), wall_clock=wall,
+               camera_link=camera)
+    dead = FakeLink()
+    dead.inbox = deque(maxlen=0)                     # the camera's frames go nowhere
+    v = ScriptedVehicle(cfg, d, link, wall, codec.ARDUPLANE_MODE_GUIDED, camera=dead)
+    with caplog.at_level(logging.INFO, logger="guidance"):
+        v.fly(10.0)
+    assert d.plans and 4.0 < d.plans[0]["t_s"] <= 4.2         # 2 frame periods after 0
+    assert "no camera frame 4 s after the first position" in caplog.text
+

@@ -46,7 +46,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "guidance.handover", "guidance.vehicle_state", "guidance.freshness",
                 "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
                 "guidance.plan_ledger", "guidance.daemon_record", "guidance.frame_intake",
-                "guidance.vehicle_time"),
+                "guidance.vehicle_time", "guidance.mission_start"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",
