@@ -235,8 +235,8 @@ def test_after_a_reboot_the_tracker_goes_on_from_its_belief_not_the_cue():
         _reboot_stamps_at(rig, 40.0)
         daemon, start = rig.daemon, rig.daemon._start_mission
 
-        def recording(t_s, *args):
-            start(t_s, *args)
+        def recording(t_s, *args, **kw):
+            start(t_s, *args, **kw)
             starts.append((t_s, daemon.ctl.tracker.means[0, :2].copy()))
 
         daemon._start_mission = recording
