@@ -22,6 +22,9 @@ scenario:
   init_pos_sigma_m: 10.0        # SPEC: initial track = true position + N(0, 10^2 m^2)
   init_pos_var_m2: 100.0        # SPEC: initial covariance diag(100, 100, 50, 50)
   init_vel_var_m2_s2: 50.0      # SPEC: same; the initial velocity estimate is 0
+  wind_speed_m_s: 0.0           # still air, as the paper flies (issue 11: a steady wind)
+  wind_from_deg: 0.0            # where the wind comes from, clockwise from north; or random
+  gust_sigma_m_s: 0.0           # Gauss-Markov gust per axis, time constant 27 s (models.wind)
 
 uav:
   min_speed_m_s: 16.0           # paper VII: 16 to 25 m/s

@@ -43,6 +43,8 @@ MIN_DT_S = 1e-3                     # sim.physics_dt_s and sim.vehicle_dt_s: 1 k
 MAX_SPEED_M_S = 100.0               # the UAV's and the targets' speeds
 MAX_ABS_LAT_DEG = 85.0              # origin.lat_deg: bridge.fields.GeoOrigin refuses beyond
 MAX_WEIGHT = 1e6                    # planner.lambda1, lambda2, wtp_gamma
+MAX_WIND_M_S = 40.0                 # scenario.wind_speed_m_s
+MAX_GUST_SIGMA_M_S = 20.0           # scenario.gust_sigma_m_s
 
 
 class ConfigError(ValueError):
@@ -132,6 +134,17 @@ class ScenarioConfig(_Section):
     init_pos_sigma_m: float = _f(10.0, lo=0.0, hi=10_000.0)
     init_pos_var_m2: float = _f(100.0, lo=0.0, lo_open=True, hi=1e8)           # sd 10 km
     init_vel_var_m2_s2: float = _f(50.0, lo=0.0, lo_open=True, hi=1e4)         # sd 100 m/s
+    # the air mass (guidance.models.wind): a steady wind from a direction (clockwise from
+    # north; ``random``: drawn per seed, uniform) and a Gauss-Markov gust of this spread
+    wind_speed_m_s: float = _f(0.0, added=True, lo=0.0, hi=MAX_WIND_M_S,
+                               why="hurricane force is 33 m/s")
+    wind_from_deg: float | str = _f(0.0, added=True, lo=0.0, hi=360.0, choices=("random",))
+    gust_sigma_m_s: float = _f(0.0, added=True, lo=0.0, hi=MAX_GUST_SIGMA_M_S)
+
+    @property
+    def wind_on(self) -> bool:
+        """Any wind or gust: still air (the default) draws nothing and adds nothing."""
+        return self.wind_speed_m_s > 0.0 or self.gust_sigma_m_s > 0.0
 
 
 @dataclass(frozen=True)
@@ -276,6 +289,13 @@ def _schema(cls) -> tuple[tuple[str, Any, dict], ...]:
 
 
 def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
+    if tp == float | str:                   # a number, or one of the words in ``choices``
+        if isinstance(value, str):
+            if value not in meta["choices"]:
+                raise ConfigError(f"{path}: must be one of {', '.join(meta['choices'])} "
+                                  f"or a number, got {value!r}")
+            return value
+        return _check_value(path, value, float, {**meta, "choices": None})
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: must be a number, got {value!r}")

@@ -1,4 +1,5 @@
-"""UAV kinematics (paper IV-A) and the constant-velocity target model (paper eq. 2)."""
+"""UAV kinematics (paper IV-A, flown in an air mass) and the constant-velocity target model
+(paper eq. 2)."""
 
 from __future__ import annotations
 
@@ -12,16 +13,20 @@ GRAVITY_M_S2 = 9.80665
 
 @njit(cache=True, fastmath=False)
 def uav_step(north_m, east_m, speed_m_s, heading_rad, accel_m_s2, bank_rad, dt_s,
-             min_speed_m_s, max_speed_m_s):
-    """One explicit-Euler step of the paper's kinematics (old values on the right).
+             min_speed_m_s, max_speed_m_s, wind_n_m_s=0.0, wind_e_m_s=0.0):
+    """One explicit-Euler step of the paper's kinematics in an air mass (old values on the
+    right). ``speed_m_s`` is the airspeed and ``heading_rad`` the air heading (the body's
+    yaw); the wind ``(w_n, w_e)`` (where the air blows towards, held over the step) carries
+    the aircraft over the ground:
 
-    p' = p + V dt cos(theta),  q' = q + V dt sin(theta),
+    p' = p + V dt cos(theta) + w_n dt,  q' = q + V dt sin(theta) + w_e dt,
     theta' = theta + g dt tan(phi) / V,  V' = clip(V + a dt, Vmin, Vmax).
 
-    Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
+    Without wind (the default, the paper's still air and the planner's model) the drift terms
+    add an exact zero. Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
     """
-    n1 = north_m + speed_m_s * dt_s * math.cos(heading_rad)   # p += V T cos(theta)
-    e1 = east_m + speed_m_s * dt_s * math.sin(heading_rad)    # q += V T sin(theta)
+    n1 = north_m + speed_m_s * dt_s * math.cos(heading_rad) + wind_n_m_s * dt_s  # p += V T cos
+    e1 = east_m + speed_m_s * dt_s * math.sin(heading_rad) + wind_e_m_s * dt_s   # q += V T sin
     h1 = heading_rad + GRAVITY_M_S2 * dt_s * math.tan(bank_rad) / speed_m_s
     v1 = speed_m_s + accel_m_s2 * dt_s                        # V += a T, clipped
     if v1 < min_speed_m_s:
@@ -29,6 +34,14 @@ def uav_step(north_m, east_m, speed_m_s, heading_rad, accel_m_s2, bank_rad, dt_s
     elif v1 > max_speed_m_s:
         v1 = max_speed_m_s
     return n1, e1, v1, h1
+
+
+def ground_velocity_ne_m_s(speed_m_s: float, heading_rad: float,
+                           wind_ne_m_s=(0.0, 0.0)) -> tuple[float, float]:
+    """(v_n, v_e) over the ground: the air velocity plus the wind,
+    ``v = V (cos(theta), sin(theta)) + w``."""
+    return (speed_m_s * math.cos(heading_rad) + wind_ne_m_s[0],
+            speed_m_s * math.sin(heading_rad) + wind_ne_m_s[1])
 
 
 def cv_transition(dt_s: float) -> np.ndarray:
