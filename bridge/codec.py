@@ -1,13 +1,13 @@
 """Pure conversions between pymavlink message objects and typed values with units in their names.
 
-One namespace (``from bridge import codec``) for the telemetry of common.xml
-(``bridge.telemetry``), its commands and their answers (``bridge.commands``) and the identifiers
-both use (``bridge.enums``), all re-exported here, and ``decode``, the dispatch on a message's
-type. The camera's messages are in ``bridge.detections``, the shared field checks, quaternions
-and ``GeoOrigin`` in ``bridge.fields``, the autopilot profiles in ``bridge.profiles``. Wire
-units live in these modules and nowhere else: degE7
-(1e-7 deg), mm, cm/s, cdeg (0.01 deg), hJ (hectojoule, 36 hJ = 1 Wh), cA (0.01 A), mAh, mV, %
-and time_boot_ms / time_usec. Every
+One namespace (``from bridge import codec``) for the telemetry of common.xml and
+ardupilotmega's WIND (``bridge.telemetry``), its commands and their answers
+(``bridge.commands``) and the identifiers both use (``bridge.enums``), all re-exported here,
+and ``decode``, the dispatch on a message's type. The camera's messages are in
+``bridge.detections``, the shared field checks, quaternions and ``GeoOrigin`` in
+``bridge.fields``, the autopilot profiles in ``bridge.profiles``. Wire units live in these
+modules and nowhere else: degE7 (1e-7 deg), mm, cm/s, cdeg (0.01 deg), hJ (hectojoule,
+36 hJ = 1 Wh), cA (0.01 A), mAh, mV, % and time_boot_ms / time_usec. Every
 ``decode_*`` takes a message of the fovtrack dialect (``bridge.dialect.fovtrack``, a superset
 of common.xml) and returns a frozen dataclass; a NaN, infinite or out-of-range field raises
 ``FieldError`` (a ``ValueError``) naming the message, the field and the value, so a caller can
@@ -120,6 +120,7 @@ from bridge.telemetry import (
     SystemTime,
     TimeSync,
     VfrHud,
+    Wind,
     decode_attitude,
     decode_battery_status,
     decode_global_position_int,
@@ -131,6 +132,7 @@ from bridge.telemetry import (
     decode_system_time,
     decode_timesync,
     decode_vfr_hud,
+    decode_wind,
     encode_attitude,
     encode_battery_status,
     encode_global_position_int,
@@ -142,6 +144,7 @@ from bridge.telemetry import (
     encode_system_time,
     encode_timesync,
     encode_vfr_hud,
+    encode_wind,
 )
 
 __all__ = [  # the codec's one namespace: from bridge import codec; codec.encode_heartbeat
@@ -180,7 +183,8 @@ __all__ = [  # the codec's one namespace: from bridge import codec; codec.encode
     "encode_set_message_interval", "encode_request_message", "encode_autopilot_version",
     "encode_param_value", "encode_mission_count", "encode_mission_ack",
     "DataStreamRequest", "decode_request_data_stream", "encode_request_data_stream",
-    "TimeSync", "decode_timesync", "encode_timesync", "DECODERS", "decode",
+    "TimeSync", "decode_timesync", "encode_timesync", "Wind", "decode_wind", "encode_wind",
+    "DECODERS", "decode",
 ]
 
 # ---- dispatch -------------------------------------------------------------------------------
@@ -195,6 +199,7 @@ DECODERS: dict[str, Callable] = {
     "SYSTEM_TIME": decode_system_time,
     "TIMESYNC": decode_timesync,
     "HOME_POSITION": decode_home_position,
+    "WIND": decode_wind,
     "SET_ATTITUDE_TARGET": decode_set_attitude_target,
     "COMMAND_LONG": decode_command_long,
     "COMMAND_INT": decode_command_int,

@@ -1,9 +1,9 @@
 """Telemetry of common.xml: the vehicle's state as typed values with units in their names.
 
 HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, VFR_HUD, SYS_STATUS,
-BATTERY_STATUS, SYSTEM_TIME, HOME_POSITION and GPS_GLOBAL_ORIGIN: a frozen dataclass each, its
-``decode_*`` and (but GPS_GLOBAL_ORIGIN, which only the vehicle sends) its ``encode_*``. The
-rules are ``bridge.codec``'s, which re-exports them all.
+BATTERY_STATUS, SYSTEM_TIME, HOME_POSITION, GPS_GLOBAL_ORIGIN and ardupilotmega's WIND: a
+frozen dataclass each, its ``decode_*`` and (but GPS_GLOBAL_ORIGIN, which only the vehicle
+sends) its ``encode_*``. The rules are ``bridge.codec``'s, which re-exports them all.
 """
 
 from __future__ import annotations
@@ -105,6 +105,16 @@ class VfrHud:
     throttle_norm: float
     alt_amsl_m: float
     climb_m_s: float
+
+
+@dataclass(frozen=True)
+class Wind:
+    """WIND (ardupilotmega 168): where the wind comes FROM (clockwise from north, [0, 360)),
+    its horizontal speed and its vertical one."""
+
+    from_deg: float
+    speed_m_s: float
+    speed_z_m_s: float
 
 
 @dataclass(frozen=True)
@@ -222,6 +232,15 @@ def decode_vfr_hud(msg) -> VfrHud:
         throttle_norm=msg.throttle / 100.0,                    # % -> 0..1
         alt_amsl_m=ranged(mt, "alt", msg.alt, MIN_ALT_AMSL_M, MAX_ALT_AMSL_M),
         climb_m_s=ranged(mt, "climb", msg.climb, -MAX_SPEED_M_S, MAX_SPEED_M_S))
+
+
+def decode_wind(msg) -> Wind:
+    """ArduPilot sends the direction in (-180, 180] (``atan2(-w_e, -w_n)``): given in [0, 360)."""
+    mt = "WIND"
+    return Wind(
+        from_deg=ranged(mt, "direction", msg.direction, -360.0, 360.0) % 360.0,
+        speed_m_s=ranged(mt, "speed", msg.speed, 0.0, MAX_SPEED_M_S),
+        speed_z_m_s=ranged(mt, "speed_z", msg.speed_z, -MAX_SPEED_M_S, MAX_SPEED_M_S))
 
 
 def _remaining_pct(mt: str, raw: int) -> float | None:
@@ -342,6 +361,15 @@ def encode_vfr_hud(airspeed_m_s: float, groundspeed_m_s: float, heading_deg: flo
         int_ranged(mt, "throttle", ranged(mt, "throttle_norm", throttle_norm, 0, 1) * 100,
                     0, 100),                                   # 0..1 -> %
         finite(mt, "alt_amsl_m", alt_amsl_m), finite(mt, "climb_m_s", climb_m_s))
+
+
+def encode_wind(from_deg: float, speed_m_s: float, speed_z_m_s: float = 0.0):
+    """``from_deg``: where the wind comes from, clockwise from north (sent in [0, 360))."""
+    mt = "WIND"
+    return mavlink.MAVLink_wind_message(
+        finite(mt, "from_deg", from_deg) % 360.0,
+        ranged(mt, "speed_m_s", speed_m_s, 0.0, MAX_SPEED_M_S),
+        ranged(mt, "speed_z_m_s", speed_z_m_s, -MAX_SPEED_M_S, MAX_SPEED_M_S))
 
 
 def _remaining_wire(mt: str, remaining_pct: float | None) -> int:

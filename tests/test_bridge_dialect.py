@@ -13,6 +13,8 @@ from bridge.dialect import fovtrack
 
 pytestmark = pytest.mark.unit
 
+WIND_ID = 168                    # ardupilotmega.xml's WIND, the one message not ours nor common's
+
 
 def _load(path):
     spec = importlib.util.spec_from_file_location("fovtrack_regenerated", path)
@@ -65,8 +67,17 @@ def test_common_messages_match_pymavlink_common():
     from pymavlink.dialects.v20 import common
 
     ours, theirs = _signature(fovtrack), _signature(common)
-    assert set(ours) - set(theirs) == {59000, 59001}
+    assert set(ours) - set(theirs) == {59000, 59001, WIND_ID}
     assert all(ours[k] == theirs[k] for k in theirs)
+
+
+def test_wind_is_ardupilotmega_s():
+    """WIND (168) is ArduPilot's message, field for field and CRC for CRC: ArduPlane's WIND
+    decodes with our dialect and ours with pymavlink's ardupilotmega."""
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    assert _signature(fovtrack)[WIND_ID] == _signature(ardupilotmega)[WIND_ID]
+    assert fovtrack.MAVLink_wind_message.fieldnames == ["direction", "speed", "speed_z"]
 
 
 def test_xml_units_documented():

@@ -6318,6 +6318,7 @@ enums["MAV_COMPONENT"][251] = EnumEntry("MAV_COMPONENT_ENUM_END", """""")
 # message IDs
 MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
+MAVLINK_MSG_ID_WIND = 168
 MAVLINK_MSG_ID_DETECTION_FRAME = 59000
 MAVLINK_MSG_ID_DETECTION = 59001
 MAVLINK_MSG_ID_SYS_STATUS = 1
@@ -6530,6 +6531,46 @@ MAVLINK_MSG_ID_HYGROMETER_SENSOR = 12920
 MAVLINK_MSG_ID_GLOBAL_POSITION_INT = 33
 MAVLINK_MSG_ID_AUTOPILOT_VERSION = 148
 MAVLINK_MSG_ID_HEARTBEAT = 0
+
+
+class MAVLink_wind_message(MAVLink_message):
+    """
+    Wind estimation.
+    """
+
+    id = MAVLINK_MSG_ID_WIND
+    msgname = "WIND"
+    fieldnames = ["direction", "speed", "speed_z"]
+    ordered_fieldnames = ["direction", "speed", "speed_z"]
+    fieldtypes = ["float", "float", "float"]
+    fielddisplays_by_name: Dict[str, str] = {}
+    fieldenums_by_name: Dict[str, str] = {}
+    fieldunits_by_name: Dict[str, str] = {"direction": "deg", "speed": "m/s", "speed_z": "m/s"}
+    native_format = bytearray(b"<fff")
+    orders = [0, 1, 2]
+    lengths = [1, 1, 1]
+    array_lengths = [0, 0, 0]
+    crc_extra = 1
+    unpacker = struct.Struct("<fff")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, direction: float, speed: float, speed_z: float):
+        MAVLink_message.__init__(self, MAVLink_wind_message.id, MAVLink_wind_message.msgname)
+        self._fieldnames = MAVLink_wind_message.fieldnames
+        self._instance_field = MAVLink_wind_message.instance_field
+        self._instance_offset = MAVLink_wind_message.instance_offset
+        self.direction = direction
+        self.speed = speed
+        self.speed_z = speed_z
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.direction, self.speed, self.speed_z), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_wind_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_detection_frame_message(MAVLink_message):
@@ -16705,6 +16746,7 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 
 
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
+    MAVLINK_MSG_ID_WIND: MAVLink_wind_message,
     MAVLINK_MSG_ID_DETECTION_FRAME: MAVLink_detection_frame_message,
     MAVLINK_MSG_ID_DETECTION: MAVLink_detection_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
@@ -17312,6 +17354,28 @@ class MAVLink(object):
         m._crc = crc
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
+
+    def wind_encode(self, direction: float, speed: float, speed_z: float) -> MAVLink_wind_message:
+        """
+        Wind estimation.
+
+        direction                 : Wind direction (that wind is coming from). [deg] (type:float)
+        speed                     : Wind speed in ground plane. [m/s] (type:float)
+        speed_z                   : Vertical wind speed. [m/s] (type:float)
+
+        """
+        return MAVLink_wind_message(direction, speed, speed_z)
+
+    def wind_send(self, direction: float, speed: float, speed_z: float, force_mavlink1: bool = False) -> None:
+        """
+        Wind estimation.
+
+        direction                 : Wind direction (that wind is coming from). [deg] (type:float)
+        speed                     : Wind speed in ground plane. [m/s] (type:float)
+        speed_z                   : Vertical wind speed. [m/s] (type:float)
+
+        """
+        self.send(self.wind_encode(direction, speed, speed_z), force_mavlink1=force_mavlink1)
 
     def detection_frame_encode(self, time_usec: int, frame_seq: int, det_count: int, fp_north: Sequence[float], fp_east: Sequence[float], cam_north: float, cam_east: float, cam_height: float, roll: float, pitch: float, yaw: float) -> MAVLink_detection_frame_message:
         """

@@ -12,6 +12,10 @@
        carry its frame_seq. det_count = 0 says "looked at this footprint and saw nothing",
        which the tracker uses as information; no standard message can say that.
 
+       WIND (id 168) is ardupilotmega.xml's, copied as it stands there (same fields, so the
+       same CRC extra as ArduPilot's): the one message of ArduPilot's own dialect the bundled
+       sim-vehicle sends, as ArduPlane does, and the daemon reads.
+
        The generated module bridge/dialect/fovtrack.py is committed; regenerate it with
        pymavlink's mavgen (wire protocol 2.0, language Python3) from this file and the copies of
        common.xml, standard.xml and minimal.xml next to it. tests/test_bridge_dialect.py
@@ -20,6 +24,12 @@
   <version>3</version>
   <dialect>0</dialect>
   <messages>
+    <message id="168" name="WIND">
+      <description>Wind estimation.</description>
+      <field type="float" name="direction" units="deg">Wind direction (that wind is coming from).</field>
+      <field type="float" name="speed" units="m/s">Wind speed in ground plane.</field>
+      <field type="float" name="speed_z" units="m/s">Vertical wind speed.</field>
+    </message>
     <message id="59000" name="DETECTION_FRAME">
       <description>One processed camera frame: the ground footprint that was looked at, the camera pose it was cut from, and how many DETECTION messages of this frame follow (0: nothing seen). Sent by the camera component (MAV_COMP_ID_CAMERA) before the frame's detections.</description>
       <field type="uint64_t" name="time_usec" units="us">Capture time, since vehicle boot (same clock as time_boot_ms).</field>
