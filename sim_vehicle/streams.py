@@ -14,6 +14,12 @@ healthy, the battery unhealthy once low, as ArduPilot clears it on a battery fai
 the geofence healthy but absent: ArduPilot's "not breached" default, which MAVProxy reads (it
 says "fence breach" on a SYS_STATUS whose geofence health bit is clear, fence or none).
 BATTERY_STATUS carries the battery's level as its charge_state.
+
+In wind the messages say what ArduPlane's say: the velocities of GLOBAL_POSITION_INT and
+LOCAL_POSITION_NED are over the ground (air velocity plus wind), VFR_HUD has the airspeed and
+the ground speed apart, every heading is the body's yaw (the air heading, not the course), and
+WIND (ardupilotmega 168, in EXTRA3 as ArduPlane files it, 1 Hz) the world's wind: where it
+comes from and its speed (the truth: the sim's estimate is perfect).
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from __future__ import annotations
 import math
 
 from bridge import codec, fields
+from guidance.models.wind import wind_from
 from sim_vehicle.vehicle import CRITICAL, GUIDED, LOW, OK, RTL, SimWorld
 
 # Telemetry and its default period in microseconds of vehicle time (SPEC, "Vehicle to daemon")
@@ -28,6 +35,7 @@ DEFAULT_PERIOD_US = {
     "HEARTBEAT": 1_000_000, "ATTITUDE": 50_000, "GLOBAL_POSITION_INT": 100_000,
     "LOCAL_POSITION_NED": 100_000, "VFR_HUD": 250_000, "SYS_STATUS": 1_000_000,
     "BATTERY_STATUS": 500_000, "SYSTEM_TIME": 1_000_000, "HOME_POSITION": 10_000_000,
+    "WIND": 1_000_000,
 }
 FIRST_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED")            # sent before the frame
 LATER_STREAMS = tuple(n for n in DEFAULT_PERIOD_US if n not in FIRST_STREAMS)
@@ -41,7 +49,7 @@ DATA_STREAMS = {
     6: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),         # POSITION
     10: ("ATTITUDE",),                                        # EXTRA1
     11: ("VFR_HUD",),                                         # EXTRA2
-    12: ("SYSTEM_TIME", "BATTERY_STATUS"),                    # EXTRA3
+    12: ("SYSTEM_TIME", "BATTERY_STATUS", "WIND"),            # EXTRA3
 }
 # SYS_STATUS: what the sim has (its truth stands for every sensor), present and enabled
 SENSORS = (codec.MAV_SYS_STATUS_SENSOR_3D_GYRO | codec.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -113,8 +121,8 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
     ``mode`` (HEARTBEAT), the throttle VFR_HUD reports and the battery's level."""
     u = w.uav
     alt_amsl = origin.alt_amsl_m + w.altitude_m
-    vn, ve = u.speed_m_s * math.cos(u.heading_rad), u.speed_m_s * math.sin(u.heading_rad)
-    hdg_deg = math.degrees(u.heading_rad) % 360.0
+    vn, ve = w.ground_velocity_ne_m_s                      # v = V (cos, sin)(theta) + wind
+    hdg_deg = math.degrees(u.heading_rad) % 360.0          # the body's yaw, not the course
     b = w.battery
     if name == "HEARTBEAT":
         return [heartbeat(mode)]
@@ -130,7 +138,7 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
         return [codec.encode_local_position_ned(t, u.north_m, u.east_m, -w.altitude_m, vn,
                                                 ve, 0.0)]
     if name == "VFR_HUD":
-        return [codec.encode_vfr_hud(u.speed_m_s, u.speed_m_s, hdg_deg, throttle_norm,
+        return [codec.encode_vfr_hud(u.speed_m_s, math.hypot(vn, ve), hdg_deg, throttle_norm,
                                      alt_amsl, 0.0)]
     if name == "SYS_STATUS":
         return [codec.encode_sys_status(b.voltage_v, b.current_a, b.remaining_pct, SENSORS,
@@ -141,6 +149,9 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
                                             charge_state=CHARGE_STATE[battery_level])]
     if name == "SYSTEM_TIME":
         return [codec.encode_system_time(None, t)]
+    if name == "WIND":
+        speed, from_rad = wind_from(w.air.wind_ne_m_s)
+        return [codec.encode_wind(math.degrees(from_rad), speed, 0.0)]
     if name == "HOME_POSITION":
         o = origin
         return [codec.encode_home_position(o.lat_deg, o.lon_deg, o.alt_amsl_m,

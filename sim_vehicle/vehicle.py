@@ -6,12 +6,13 @@ runs step every ``sim.physics_dt_s`` instead), the loiter's bank its ``sim.loite
 
 No sockets and no clocks here (``sim_vehicle.server`` is the loop). ``SimWorld`` is the world of
 the sim server and of ``guidance.mission.run_mission`` alike (``make_scenario``,
-``Camera.observe``, ``step_uav``, ``step_targets``, the fuel table), in the same order at every
-tick ``i`` (``t = i dt``): the camera frame when one is due (taken with the bank held over the
-tick that just ended), then the control for the tick, the energy ``P(V, |bank|) dt`` and the
-step. The random draws come from one ``numpy.random.Generator`` seeded with the run's seed:
-the scenario first, then each frame's, so ``(config, seed)`` gives the same targets, tracks
-and measurement noise in both.
+``Camera.observe``, ``step_uav``, ``step_targets``, the fuel table, the ``AirMass``), in the
+same order at every tick ``i`` (``t = i dt``): the camera frame when one is due (taken with the
+bank held over the tick that just ended), then the control for the tick, the energy
+``P(V, |bank|) dt`` at the airspeed, the step in the wind of the tick and the wind's step. The
+random draws come from one ``numpy.random.Generator`` seeded with the run's seed: the scenario
+first, then each frame's, so ``(config, seed)`` gives the same targets, tracks and measurement
+noise in both (the wind's come from a stream of their own, ``AirMass``).
 
 ``Autopilot`` is what an ArduPlane in GUIDED does with the daemon's messages (AUTOPILOTS.md,
 the ArduPlane SITL README): roll from SET_ATTITUDE_TARGET's quaternion when the type_mask says
@@ -46,7 +47,7 @@ from guidance.config import Config, ConfigError, whole_ticks
 from guidance.cue import Prior
 from guidance.models.frame import Frame
 from guidance.models.fuel import FuelTable
-from sim_vehicle.world import Camera, make_scenario, step_targets, step_uav
+from sim_vehicle.world import AirMass, Camera, make_scenario, step_targets, step_uav
 
 ATTITUDE_TIMEOUT_S = 3.0               # ArduPlane's guided attitude timeout
 SPEED_TAU_S = 4.5                      # first-order airspeed response (ArduPlane SITL: 4.1-5.1 s)
@@ -103,6 +104,7 @@ class SimWorld:
         self.uav = self.scenario.uav
         self.targets = self.scenario.targets.copy()
         self.camera = Camera(self.cfg)
+        self.air = AirMass(self.cfg.scenario, self.seed)
         self.fuel = FuelTable.paper()
         self.frame_ticks = whole_ticks(self.cfg.camera.frame_period_s, self.dt_s,
                                     "camera.frame_period_s")
@@ -146,11 +148,19 @@ class SimWorld:
         return self.fuel.power_w(self.uav.speed_m_s, bank_rad)
 
     def advance(self, accel_m_s2: float, bank_rad: float) -> None:
-        """One tick: energy at the current speed and the applied bank, then the kinematics."""
+        """One tick: energy at the current airspeed and the applied bank, then the kinematics
+        in the tick's wind, then the wind's step."""
         self.battery.draw(self.power_w(bank_rad), self.dt_s)
-        self.uav = step_uav(self.uav, accel_m_s2, bank_rad, self.dt_s, self.cfg)
+        self.uav = step_uav(self.uav, accel_m_s2, bank_rad, self.dt_s, self.cfg,
+                            self.air.wind_ne_m_s)
+        self.air.step(self.dt_s)
         self.targets = step_targets(self.targets, self.dt_s)
         self.tick += 1
+
+    @property
+    def ground_velocity_ne_m_s(self) -> tuple[float, float]:
+        """(v_n, v_e) m/s of the UAV over the ground now: air velocity plus wind."""
+        return self.air.ground_velocity(self.uav)
 
     @property
     def observed_pct(self) -> list[float]:

@@ -1,9 +1,15 @@
 """The simulated world, stepped with the shared models of ``guidance.models``.
 
 Pure functions and small value objects: ``step_uav`` and ``step_targets`` advance the truth,
-``Camera.observe`` turns the truth into a frame of unlabeled detections, ``make_scenario``
-draws a run's start from the SPEC's generator. All randomness comes from the caller's
-``numpy.random.Generator``.
+``AirMass`` is the wind the UAV flies in, ``Camera.observe`` turns the truth into a frame of
+unlabeled detections, ``make_scenario`` draws a run's start from the SPEC's generator. All
+randomness comes from the caller's ``numpy.random.Generator``; the air mass's from a stream of
+its own (``AirMass.from_config``), so that wind changes no other draw.
+
+The UAV flies in the air mass: ``UavState.speed_m_s`` is the airspeed and ``heading_rad`` the
+air heading, which is the body's yaw (no sideslip): the bank turns the air velocity, the power
+is the airspeed's, the camera looks from the ground position along the body's attitude; the
+wind adds to the air velocity over the ground (``guidance.models.kinematics.uav_step``).
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance.config import Config
+from guidance.config import Config, ScenarioConfig
 from guidance.models.camera import (
     CameraGeometry,
     footprint_corners_ned_m,
@@ -21,12 +27,15 @@ from guidance.models.camera import (
     points_in_quad,
 )
 from guidance.models.frame import Frame
-from guidance.models.kinematics import uav_step
+from guidance.models.kinematics import ground_velocity_ne_m_s, uav_step
 from guidance.models.measurement import measurement_cov
+from guidance.models.wind import GUST_TAU_S, gust_step, wind_ne_m_s
 
 
 @dataclass(frozen=True)
 class UavState:
+    """Ground position, airspeed, air heading (the body's yaw) and bank."""
+
     north_m: float
     east_m: float
     speed_m_s: float
@@ -39,13 +48,55 @@ class UavState:
 
 
 def step_uav(uav: UavState, accel_m_s2: float, bank_rad: float, dt_s: float,
-             cfg: Config) -> UavState:
-    """The paper's kinematics over ``dt_s``, bank taken at once (the paper's model)."""
+             cfg: Config, wind_ne: tuple[float, float] = (0.0, 0.0)) -> UavState:
+    """The paper's kinematics over ``dt_s`` in the wind ``wind_ne`` (m/s, held over the
+    step), bank taken at once (the paper's model)."""
     n, e, v, h = uav_step(uav.north_m, uav.east_m, uav.speed_m_s, uav.heading_rad,
                           accel_m_s2, bank_rad, dt_s, cfg.uav.min_speed_m_s,
-                          cfg.uav.max_speed_m_s)
+                          cfg.uav.max_speed_m_s, wind_ne[0], wind_ne[1])
     h = math.remainder(h, 2.0 * math.pi)
     return UavState(n, e, v, h, bank_rad)
+
+
+class AirMass:
+    """The world's wind: the scenario's steady wind plus a Gauss-Markov gust
+    (``guidance.models.wind``), held over each tick and stepped after it.
+
+    Still air (``scenario.wind_on`` false, the default) has no generator and draws nothing.
+    Otherwise the draws come from a stream of the run's seed of their own (its SeedSequence's
+    first spawn, independent of the run's generator): the direction when it is ``random``
+    (uniform), then the gust's start (its stationary N(0, sigma^2)), then each step's gust.
+    """
+
+    def __init__(self, sc: ScenarioConfig, seed: int):
+        self.gust_sigma_m_s = sc.gust_sigma_m_s
+        self.gust_ne_m_s = np.zeros(2)
+        self.rng = None
+        from_deg = sc.wind_from_deg
+        if sc.wind_on:
+            self.rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+            if from_deg == "random":
+                from_deg = self.rng.uniform(0.0, 360.0)
+            if self.gust_sigma_m_s > 0:
+                self.gust_ne_m_s = self.gust_sigma_m_s * self.rng.standard_normal(2)
+        self.from_deg = float(from_deg)
+        self.mean_ne_m_s = wind_ne_m_s(sc.wind_speed_m_s, math.radians(self.from_deg)) \
+            if sc.wind_speed_m_s > 0 else np.zeros(2)
+
+    @property
+    def wind_ne_m_s(self) -> tuple[float, float]:
+        """(w_n, w_e) m/s now: the steady wind plus the gust (where the air blows towards)."""
+        w = self.mean_ne_m_s + self.gust_ne_m_s
+        return float(w[0]), float(w[1])
+
+    def step(self, dt_s: float) -> None:
+        if self.gust_sigma_m_s > 0:
+            self.gust_ne_m_s = gust_step(self.gust_ne_m_s, dt_s, self.gust_sigma_m_s,
+                                         GUST_TAU_S, self.rng)
+
+    def ground_velocity(self, uav: UavState) -> tuple[float, float]:
+        """(v_n, v_e) of ``uav`` over the ground now: its air velocity plus the wind."""
+        return ground_velocity_ne_m_s(uav.speed_m_s, uav.heading_rad, self.wind_ne_m_s)
 
 
 def step_targets(targets: np.ndarray, dt_s: float) -> np.ndarray:
