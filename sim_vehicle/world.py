@@ -79,7 +79,7 @@ class AirMass:
                 from_deg = self.rng.uniform(0.0, 360.0)
             if self.gust_sigma_m_s > 0:
                 self.gust_ne_m_s = self.gust_sigma_m_s * self.rng.standard_normal(2)
-        self.from_deg = float(from_deg)
+        self.from_deg = 0.0 if from_deg == "random" else float(from_deg)   # calm: none drawn
         self.mean_ne_m_s = wind_ne_m_s(sc.wind_speed_m_s, math.radians(self.from_deg)) \
             if sc.wind_speed_m_s > 0 else np.zeros(2)
 

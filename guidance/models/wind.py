@@ -38,6 +38,8 @@ def wind_from(wind_ne: np.ndarray) -> tuple[float, float]:
 
 def gust_step(gust_ne: np.ndarray, dt_s: float, sigma_m_s: float, tau_s: float,
               rng: np.random.Generator) -> np.ndarray:
-    """(2,) the gust ``dt_s`` later (the exact discretisation in the module's docstring)."""
+    """The gust (2,) ``dt_s`` later (the exact discretisation in the module's docstring); a
+    batch ``(n, 2)`` of independent gusts steps alike."""
     phi = math.exp(-dt_s / tau_s)                                   # exp(-dt / tau)
-    return phi * gust_ne + sigma_m_s * math.sqrt(1.0 - phi * phi) * rng.standard_normal(2)
+    noise = rng.standard_normal(np.shape(gust_ne))
+    return phi * gust_ne + sigma_m_s * math.sqrt(1.0 - phi * phi) * noise
