@@ -93,3 +93,8 @@ daemon:
   airspeed_max_age_s: 1.0       # ours: the same for VFR_HUD's airspeed (the ground speed then)
   camera_max_age_s: 6.0         # ours: three frames at 2 s (keep it above the camera's
                                 #   frame period); an older frame is not used
+
+fuel:
+  table_file: null              # ours: the aircraft's own power table (guidance fit-power
+                                #   writes one; a relative path is from the working
+                                #   directory); null: the paper's Table I

@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-import yaml
+from guidance.power_table import PowerTable, read_power_table
+from guidance.yaml_file import ConfigError, read_yaml
 
 MAX_DURATION_S = 86_400.0           # scenario.duration_s: a day of vehicle time
 MAX_PHYSICS_STEPS = 1_000_000       # scenario.duration_s / sim.physics_dt_s of in-process runs
@@ -43,10 +44,6 @@ MIN_DT_S = 1e-3                     # sim.physics_dt_s and sim.vehicle_dt_s: 1 k
 MAX_SPEED_M_S = 100.0               # the UAV's and the targets' speeds
 MAX_ABS_LAT_DEG = 85.0              # origin.lat_deg: bridge.fields.GeoOrigin refuses beyond
 MAX_WEIGHT = 1e6                    # planner.lambda1, lambda2, wtp_gamma
-
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown, of the wrong type or out of range."""
 
 
 def _f(default, *, added: bool = False, lo=None, hi=None, lo_open: bool = False,
@@ -203,6 +200,24 @@ class DaemonConfig(_Section):
 
 
 @dataclass(frozen=True)
+class FuelConfig(_Section):
+    """The aircraft's power curve (``guidance.power_table``; ``guidance fit-power`` writes
+    one), read and checked with the configuration; a relative path is from the working
+    directory. None: the paper's Table I."""
+
+    SECTION: ClassVar[str] = "fuel"
+    table: ClassVar[PowerTable | None]           # the file's table, set by the check below
+    table_file: str | None = _f(None, added=True)
+
+    def _check_rules(self) -> None:
+        try:
+            table = None if self.table_file is None else read_power_table(self.table_file)
+        except ConfigError as exc:
+            raise ConfigError(f"fuel.table_file: {exc}") from None
+        object.__setattr__(self, "table", table)      # what the planner and the sim fly
+
+
+@dataclass(frozen=True)
 class Config(_Section):
     mode: str = _f("robust", choices=("paper", "robust"))
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
@@ -213,6 +228,7 @@ class Config(_Section):
     sim: SimConfig = field(default_factory=SimConfig)
     origin: OriginConfig = field(default_factory=OriginConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
+    fuel: FuelConfig = field(default_factory=FuelConfig)
 
     def _check_rules(self) -> None:
         """The rules between sections (each section has checked its own keys already)."""
@@ -276,6 +292,10 @@ def _schema(cls) -> tuple[tuple[str, Any, dict], ...]:
 
 
 def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
+    if type(None) in typing.get_args(tp):                  # ``str | None``: None or a str
+        if value is None:
+            return None
+        tp = next(a for a in typing.get_args(tp) if a is not type(None))
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: must be a number, got {value!r}")
@@ -324,61 +344,6 @@ def _build(cls, data: Any, path: str):
 def config_from_dict(data: dict | None) -> Config:
     """Build a checked ``Config`` from a plain mapping (missing keys take the defaults)."""
     return _build(Config, data, "")
-
-
-MAX_YAML_BYTES = 10_000_000          # a configuration, sweep or cue file is far smaller
-
-
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (YAML forbids it;
-    PyYAML keeps the last one silently, so a second ``scenario:`` block replaced the first)."""
-
-    def construct_mapping(self, node, deep=False):
-        if isinstance(node, yaml.MappingNode):
-            first_line: dict = {}
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue                   # ``<<: *base``: its keys may be overridden
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    line = first_line.setdefault(key, key_node.start_mark.line + 1)
-                except TypeError:              # an unhashable key: the base class says so
-                    continue
-                if line != key_node.start_mark.line + 1:
-                    raise ConfigError(f"line {key_node.start_mark.line + 1}: key {key!r} "
-                                      f"given twice (first on line {line})")
-        return super().construct_mapping(node, deep=deep)
-
-
-_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
-                                 _UniqueKeyLoader.construct_mapping)
-
-
-def read_yaml(path: str | Path) -> Any:
-    """The document of a YAML file (``yaml.safe_load``'s types), read as UTF-8, with no key
-    given twice in a mapping. An unreadable file, one over ``MAX_YAML_BYTES``, bytes that are
-    not UTF-8, bad YAML or a repeated key is a one-line ``ConfigError`` naming the file (and
-    the line where there is one)."""
-    try:
-        size = Path(path).stat().st_size
-        if size > MAX_YAML_BYTES:
-            raise ConfigError(f"{path}: {size} bytes; a YAML file here must be at most "
-                              f"{MAX_YAML_BYTES}")
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise ConfigError(f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line "
-                          f"{line})") from None
-    try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)      # safe: a SafeLoader
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
 
 
 def load_config(path: str | Path) -> Config:

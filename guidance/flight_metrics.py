@@ -19,8 +19,9 @@ handover (the first sample in the control mode):
   (a reversal of 60 deg takes an autopilot about a second: the samples at the switch measure
   the reversal, not the tracking);
 - ``energy_wh``: the vehicle's own battery (BATTERY_STATUS energy_consumed over the window,
-  else the integral of voltage x current), and ``energy_table_wh``: the paper's Table I
-  integrated over the flown airspeed and |roll|, so the two can be set side by side;
+  else the integral of voltage x current), and ``energy_table_wh``: the table ``fuel`` (the
+  configuration's ``fuel.table_file``; the paper's Table I by default) integrated over the
+  flown airspeed and |roll|, so the two can be set side by side;
 - ``crashed``: the height fell below ``crash_height_m`` in the window (an autopilot's own
   record, where one exists, is better: the launcher's ground-station trace).
 """

@@ -40,6 +40,7 @@ from guidance.children import child_env as _env
 from guidance.children import python_cmd, stop_process
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
 from guidance.flight_metrics import flight_metrics, fmt, tracking_metrics
+from guidance.models.fuel import FuelTable
 from guidance.sitl_autopilot import (
     DEFAULT_AUTOPILOT_SPEEDUP,
     VEHICLES,
@@ -128,7 +129,7 @@ def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, 
         raise SitlFailed(f"the daemon exited with {daemon_code}: {_tail(report / 'daemon.log')}")
     summary = summarise(json.loads((report / "sim.json").read_text()),
                         json.loads((report / "daemon.json").read_text()), speedup,
-                        cfg.scenario.altitude_m)
+                        cfg.scenario.altitude_m, fuel=FuelTable.of(cfg.fuel.table))
     summary["wall_s"] = time.monotonic() - t0
     summary["report"] = str(report)
     (report / "summary.json").write_text(json.dumps(json_safe(summary), indent=1))
@@ -155,13 +156,14 @@ def _wait(kids: Children, report: Path, backstop: float, progress) -> None:
 
 
 def summarise(sim: dict, daemon: dict, speedup: float, mission_altitude_m: float | None = None,
-              vehicle: str = "sim") -> dict:
+              vehicle: str = "sim", fuel: FuelTable | None = None) -> dict:
     """The SPEC's summary keys (and more) from the sim's truth and the daemon's record; the
-    flight keys (``guidance.flight_metrics``) from the daemon's flight samples."""
+    flight keys (``guidance.flight_metrics``, ``energy_table_wh`` from ``fuel``: the
+    configuration's table, Table I by default) from the daemon's flight samples."""
     s, d = sim["summary"], daemon["summary"]
     link = d["link"]
     fl = flight_metrics(daemon.get("flight", []), mission_altitude_m
-                        if mission_altitude_m is not None else float("nan"))
+                        if mission_altitude_m is not None else float("nan"), fuel=fuel)
     flown = {k: fl[k] for k in ("crashed", "altitude_dev_m_max", "airspeed_m_s_min",
                                 "airspeed_m_s_max", "roll_deg_max", "roll_err_deg_median",
                                 "roll_err_deg_p90", "energy_table_wh", "handover_t_s")}

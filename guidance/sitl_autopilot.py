@@ -37,6 +37,7 @@ from guidance.argtypes import json_safe
 from guidance.children import child_env, python_cmd, stop_process
 from guidance.config import Config, with_overrides
 from guidance.flight_metrics import flight_metrics, fmt, tracking_metrics
+from guidance.models.fuel import FuelTable
 from guidance.sitl_vehicles import SitlVehicle
 from guidance.sitl_vehicles.arduplane import ArduPlaneSitl
 from guidance.sitl_vehicles.px4 import Px4Sitl
@@ -315,7 +316,8 @@ class AutopilotRun:
         t0 = self.t_handover_s                            # vehicle boot time
         t1 = None if t0 is None else t0 + self.cfg.scenario.duration_s
         window = [f for f in daemon.get("flight", []) if t0 is None or t0 <= f["boot_s"] <= t1]
-        fl = flight_metrics(window, self.cfg.scenario.altitude_m)
+        fl = flight_metrics(window, self.cfg.scenario.altitude_m,
+                            fuel=FuelTable.of(self.cfg.fuel.table))
         trace = [s for s in getattr(self, "trace", []) if t0 is None or t0 <= s.t_s <= t1]
         heights = [s.altitude_m for s in trace if s.altitude_m is not None]
         energy = [s.energy_wh for s in trace if getattr(s, "energy_wh", None) is not None]

@@ -49,7 +49,6 @@ from bridge import codec, detections, fields, profiles
 from bridge.link import Link
 from bridge.signing import SigningSession
 from guidance.config import Config
-from guidance.models.fuel import FuelTable
 from sim_vehicle import handshakes, streams
 from sim_vehicle.streams import (
     DEFAULT_PERIOD_US,
@@ -136,8 +135,8 @@ class SimServer:
         self.params = handshakes.param_table(SYSID, cfg.uav, settings.attitude_timeout_s,
                                              settings.speedup, cfg.sim.loiter_bank_deg)
         self._throttle = 0.0
-        self._full_power_w = FuelTable.paper().power_w(cfg.uav.max_speed_m_s,
-                                                       cfg.uav.max_bank_rad)
+        self._full_power_w = self.world.fuel.power_w(cfg.uav.max_speed_m_s,
+                                                     cfg.uav.max_bank_rad)
         self._accel = 0.0
         self._stop = False
         self._peers: set = set()

@@ -103,7 +103,7 @@ class SimWorld:
         self.uav = self.scenario.uav
         self.targets = self.scenario.targets.copy()
         self.camera = Camera(self.cfg)
-        self.fuel = FuelTable.paper()
+        self.fuel = FuelTable.of(self.cfg.fuel.table)      # fuel.table_file, or Table I
         self.frame_ticks = whole_ticks(self.cfg.camera.frame_period_s, self.dt_s,
                                     "camera.frame_period_s")
         self.step_ticks = whole_ticks(self.cfg.planner.step_s, self.dt_s, "planner.step_s")

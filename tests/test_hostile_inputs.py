@@ -428,9 +428,9 @@ def test_second_ctrl_c_stops_now_and_its_workers_with_them(tmp_path, monkeypatch
 
 
 def test_a_yaml_file_too_big_to_be_a_configuration_is_refused_unread(tmp_path, monkeypatch):
-    from guidance import config
+    from guidance import yaml_file
 
-    monkeypatch.setattr(config, "MAX_YAML_BYTES", 64)
+    monkeypatch.setattr(yaml_file, "MAX_YAML_BYTES", 64)
     path = tmp_path / "big.yaml"
     path.write_text("extra:\n" + "  - {}\n" * 20)
     with pytest.raises(ConfigError) as exc:

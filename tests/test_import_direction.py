@@ -30,10 +30,11 @@ PACKAGES = ("guidance", "bridge", "sim_vehicle")
 # layer: (its modules, each name with its submodules; the layers it may import besides itself).
 # A module belongs to the layer of the longest name here that is it or one of its packages.
 LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
-    # the bottom, shared by all: the models (the physics and the camera Frame), the config, the
-    # cue (the initial belief: the sim writes it, the daemon reads it) and the command-line
-    # value types every entry point uses
-    "shared": (("guidance.models", "guidance.config", "guidance.cue", "guidance.argtypes"), ()),
+    # the bottom, shared by all: the models (the physics and the camera Frame), the config (its
+    # YAML reader, the power table it loads), the cue (the initial belief: the sim writes it,
+    # the daemon reads it) and the command-line value types every entry point uses
+    "shared": (("guidance.models", "guidance.config", "guidance.cue", "guidance.argtypes",
+                "guidance.yaml_file", "guidance.power_table"), ()),
     # everything MAVLink
     "bridge": (("bridge",), ("shared",)),
     # the pure core: the tracker and the planner
@@ -46,14 +47,15 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "guidance.handover", "guidance.vehicle_state", "guidance.freshness",
                 "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
                 "guidance.plan_ledger", "guidance.daemon_record", "guidance.frame_intake",
-                "guidance.vehicle_time"),
+                "guidance.vehicle_time", "guidance.calibrate"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",
                  "guidance.flight_metrics", "guidance.mapview", "guidance.bench",
                  "guidance.experiment", "guidance.sitl", "guidance.sitl_autopilot",
                  "guidance.sitl_bench", "guidance.sitl_vehicles", "guidance.autopilot_table",
-                 "guidance.children"),
+                 "guidance.children", "guidance.power_log", "guidance.power_fit",
+                 "guidance.power_cli"),
                 ("shared", "bridge", "tracker", "planner", "sim", "flight")),
 }
 

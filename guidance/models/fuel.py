@@ -36,6 +36,15 @@ class FuelTable:
         return cls(np.array(TABLE_SPEED_M_S), np.array(TABLE_LEVEL_W),
                    np.array(TABLE_BANK30_W), math.radians(30.0))
 
+    @classmethod
+    def of(cls, table) -> FuelTable:
+        """The arrays of a table in Table I's form (``guidance.power_table.PowerTable``, as
+        ``fuel.table_file`` gives one); None: the paper's Table I."""
+        if table is None:
+            return cls.paper()
+        return cls(np.array(table.speed_m_s), np.array(table.level_w),
+                   np.array(table.banked_w), math.radians(table.banked_deg))
+
     def power_w(self, speed_m_s: float, bank_rad: float) -> float:
         return power_w(speed_m_s, abs(bank_rad), self.speed_m_s, self.level_w, self.banked_w,
                        self.banked_rad)

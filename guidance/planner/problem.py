@@ -65,7 +65,7 @@ class CostModel:
         pl, cam = cfg.planner, cfg.camera
         geo = CameraGeometry.from_sensor(cam.sensor_width_mm, cam.sensor_height_mm,
                                          cam.focal_length_mm)
-        fuel = FuelTable.paper()
+        fuel = FuelTable.of(cfg.fuel.table)            # fuel.table_file, or Table I
         alt = cfg.scenario.altitude_m
         prm = np.zeros(K.N_PRM)
         prm[K.I_STEP_S] = pl.step_s
