@@ -48,7 +48,7 @@ import socket
 import struct
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -123,6 +123,27 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind((host, 0))
         return s.getsockname()[1]
+
+
+def read_tlog(path: str | Path, types: Iterable[str]) -> Iterator[tuple[float, object]]:
+    """(unix_s, message) of each record of a .tlog (as ``Link`` and pymavlink write them) of
+    one of ``types``, in the file's order: pymavlink's reader
+    (``mavutil.mavlink_connection`` on the file) with the dialect's parser put in its place as
+    ``Link`` puts it. ``LinkError`` for a path that is not a file."""
+    if not Path(path).is_file():
+        raise LinkError(f"{path}: not a file")
+    try:
+        log = mavutil.mavlink_connection(str(path), dialect=None)
+    except Exception as e:  # mavutil raises whatever its reader raises
+        raise LinkError(f"{path}: cannot read as a MAVLink log: {e}") from e
+    log.mav = fovtrack.MAVLink(log)
+    log.mav.robust_parsing = True         # bad bytes are skipped as BAD_DATA
+    wanted = set(types)
+    try:
+        while (msg := log.recv_match(type=wanted)) is not None:
+            yield msg._timestamp, msg
+    finally:
+        log.close()
 
 
 class ChannelPort(mavutil.mavfile):

@@ -16,6 +16,7 @@ from bridge.codec import (
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_GUIDED_CHANGE_SPEED,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MSG_ID,
     PX4_MAIN_MODE_OFFBOARD,
     TYPE_MASK_ARDUPLANE,
     TYPE_MASK_PX4,
@@ -24,6 +25,8 @@ from bridge.codec import (
     Heartbeat,
     encode_change_altitude,
     encode_command_long,
+    encode_request_message,
+    encode_set_message_interval,
 )
 from bridge.fields import MAX_SPEED_M_S, ranged
 
@@ -136,3 +139,12 @@ TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSI
                       "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
                       "SYSTEM_TIME": 1.0}
 ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")
+
+
+def telemetry_requests(target_system: int, target_component: int) -> list:
+    """The commands that ask a vehicle for ``TELEMETRY_RATES_HZ`` and the ``ONE_SHOT``
+    messages."""
+    ids = (target_system, target_component)
+    return ([encode_set_message_interval(*ids, MSG_ID[name], hz)
+             for name, hz in TELEMETRY_RATES_HZ.items()]
+            + [encode_request_message(*ids, MSG_ID[name]) for name in ONE_SHOT])

@@ -151,6 +151,18 @@ def nonnegative_number(text: str) -> float:
     return _number(text, float, "a number >= 0", lambda v: math.isfinite(v) and v >= 0)
 
 
+def number_list(text: str) -> tuple[float, ...]:
+    """Comma-separated finite numbers, at least one: ``14,20,25``."""
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"must be numbers separated by commas (e.g. "
+                                         f"14,20,25), got {text!r}")
+    return values
+
+
 def system_id(text: str) -> int:
     """A MAVLink system id: an integer 1..255."""
     return _number(text, int, "an integer 1..255", lambda v: 1 <= v <= 255)

@@ -2,8 +2,9 @@
 
 Commands: the bare daemon form ``guidance --mavlink URL`` (``guidance.daemon``),
 ``guidance sitl`` (``guidance.sitl``), ``guidance mission`` (one in-process run, no MAVLink),
-``guidance bench planner``, and ``guidance experiment`` / ``guidance report`` (in
-``guidance.experiment.cli``).
+``guidance bench planner``, ``guidance experiment`` / ``guidance report`` (in
+``guidance.experiment.cli``), ``guidance fit-power`` (``guidance.power_cli``) and
+``guidance calibrate`` (``guidance.calibrate``).
 
 Conventions: bad input (an unknown or ill-typed configuration key, a malformed ``--set``, a
 negative seed) is one line on standard error naming what was wrong and what is allowed, exit
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from guidance import argtypes, autopilot_table, sitl
+from guidance import argtypes, autopilot_table, calibrate, power_cli, sitl
 from guidance.argtypes import EXIT_BAD_INPUT, OneLineParser, UsageError, json_safe
 from guidance.config import (
     Config,
@@ -132,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     sitl.add_arguments(sub.add_parser("sitl", help="sim vehicle + daemon over loopback, one "
                                                     "mission and its report"))
+
+    calibrate.add_arguments(sub.add_parser(
+        "calibrate", help="fly a sweep of airspeed and bank (ArduPlane GUIDED, or the bundled "
+                          "sim-vehicle) and log it for fit-power"))
+    power_cli.add_arguments(sub.add_parser(
+        "fit-power", help="fit the aircraft's own power table (Table I's form) to its flight "
+                          "logs, for fuel.table_file"))
 
     e = sub.add_parser("experiment", help="Monte Carlo sweep (see configs/paper.yaml)")
     e.add_argument("file", metavar="FILE")
@@ -244,7 +252,8 @@ def cmd_bench_planner(args) -> int:
 
 def _daemon_form(argv: list[str]) -> bool:
     """``--mavlink`` and no subcommand: the daemon, which parses its own options."""
-    commands = {"mission", "bench", "sitl", "experiment", "report"}
+    commands = {"mission", "bench", "sitl", "experiment", "report", "fit-power",
+                "calibrate"}
     return any(a == "--mavlink" or a.startswith("--mavlink=") for a in argv) \
         and not commands & set(argv)
 
@@ -262,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
                 from guidance import daemon_cli
                 return daemon_cli.main(argv)
             raise UsageError("guidance: give a command (mission, bench, sitl, experiment, "
-                             "report) or --mavlink URL (see --help)")
+                             "report, fit-power, calibrate) or --mavlink URL (see --help)")
         if args.mavlink or args.daemon_config or args.tlog or args.signing_key:
             raise UsageError("guidance: --mavlink, --config, --tlog and --signing-key before "
                              "a command belong to the daemon form, which takes no command")
@@ -272,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.bench == "autopilots":
                 return autopilot_table.cmd(args)
             return cmd_bench_planner(args)
+        if args.command == "fit-power":
+            return power_cli.cmd(args)
+        if args.command == "calibrate":
+            return calibrate.cmd(args)
         if args.command in ("experiment", "report"):
             from guidance.experiment import cli as experiment_cli
             cmd = experiment_cli.cmd_experiment if args.command == "experiment" else \

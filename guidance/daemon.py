@@ -453,11 +453,8 @@ class Daemon:
             return
         if st.request_rates and not self._rates_asked:
             self._rates_asked = True
-            ids = (st.target_system, st.target_component)
-            for name, hz in profiles.TELEMETRY_RATES_HZ.items():
-                self._send_long(codec.encode_set_message_interval(*ids, codec.MSG_ID[name], hz))
-            for name in profiles.ONE_SHOT:
-                self._send_long(codec.encode_request_message(*ids, codec.MSG_ID[name]))
+            for msg in profiles.telemetry_requests(st.target_system, st.target_component):
+                self._send_long(msg)
         streamed = 0.0 if self._stream_since_s is None else now - self._stream_since_s
         if self.ctl.plan is not None and self.handover.ask_now(now, streamed):
             log.info("t=%.2f s: asking the vehicle for %s (request %d)", now,

@@ -73,6 +73,8 @@ class LoopbackSitl:
     tlog: object = None                              # the daemon's tlog (stamped on the wall)
     watch: bool = False                              # a ground station on the sim's --out
                                                      # (``out``; the GCS's link ``watcher``)
+    controller: object = None                        # fn(link, wall clock) -> the vehicle's
+                                                     # peer (step, events); None: a Daemon
 
     def __post_init__(self):
         self.wall = FakeClock()
@@ -114,8 +116,9 @@ class LoopbackSitl:
             source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER, target_system=1,
             clock=self.wall, wall_clock=self.wall, tlog=self.tlog)
         self.tlog = None                             # the first daemon's only
-        self.daemon = Daemon(self.daemon_link, self.cfg, SimWorld(self.cfg, self.seed).prior(),
-                             self.settings, wall_clock=self.wall)
+        self.daemon = self.controller(self.daemon_link, self.wall) if self.controller else \
+            Daemon(self.daemon_link, self.cfg, SimWorld(self.cfg, self.seed).prior(),
+                   self.settings, wall_clock=self.wall)
         self._n_events = 0
         for v in self.vehicle_links:
             self.net.join(self.daemon_link, v)
