@@ -3,8 +3,8 @@
 
 ``Sweep`` is the plan, pure: each airspeed of ``speeds_m_s`` in turn, and at each the banks of
 ``banks_deg`` in turn (alternating left and right), every cell held for ``hold_s`` vehicle
-seconds; the first seconds of a cell settle (an autopilot's airspeed loop answers a step in
-about 5 s) and the steadiness rule of ``guidance.power_fit`` keeps only what is steady.
+seconds, the first at each airspeed ``settle_s`` longer (an autopilot's airspeed loop answers
+a step in about 5 s); the steadiness rule of ``guidance.power_fit`` keeps only what is steady.
 
 ``CalibrationFlight`` flies it the daemon's way (``guidance.daemon``): vehicle time from the
 autopilot's stamps (``guidance.vehicle_time``), the mode asked for and never fought
@@ -39,22 +39,27 @@ from guidance.vehicle_time import VehicleTime
 log = logging.getLogger("guidance")
 
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
-HOLD_S = 30.0                  # vehicle seconds per cell
+HOLD_S = 20.0                  # vehicle seconds per cell
+SETTLE_S = 10.0                # ... and this more for the first at each airspeed
 COMMAND_PERIOD_S = 0.1         # SET_ATTITUDE_TARGET at 10 Hz of vehicle time
 HEARTBEAT_PERIOD_S = 1.0
+MAX_BATCH = 64                 # messages taken between two services, as the daemon's
 STALE_AFTER_S = 1.5            # wall seconds of silence: stop sending until telemetry returns
 
 
 @dataclass(frozen=True)
 class Sweep:
-    """The cells of a calibration flight (see the module), in vehicle seconds from its start."""
+    """The cells of a calibration flight (see the module), in vehicle seconds from its start:
+    the first cell at each airspeed is held ``settle_s`` longer, for the airspeed to settle."""
 
     speeds_m_s: tuple[float, ...]
     banks_deg: tuple[float, ...]
     hold_s: float = HOLD_S
+    settle_s: float = SETTLE_S
 
     @classmethod
-    def for_config(cls, cfg: Config, speeds=None, banks=None, hold_s: float = HOLD_S) -> Sweep:
+    def for_config(cls, cfg: Config, speeds=None, banks=None, hold_s: float = HOLD_S,
+                   settle_s: float = SETTLE_S) -> Sweep:
         """Default: the airspeeds from the envelope's least to its most in about 2.5 m/s
         steps, and wings level, half and full bank; checked against the envelope."""
         u = cfg.uav
@@ -73,26 +78,32 @@ class Sweep:
         if bad:
             raise ConfigError(f"--banks: must be within 0 to uav.max_bank_deg "
                               f"({u.max_bank_deg:g}), got {bad[0]:g}")
-        return cls(tuple(speeds), tuple(banks), hold_s)
+        return cls(tuple(speeds), tuple(banks), hold_s, settle_s)
 
     @property
-    def cells(self) -> list[tuple[float, float]]:
-        """(airspeed_m_s, bank_rad) of each cell in flying order, the banks alternating side."""
+    def cells(self) -> list[tuple[float, float, float]]:
+        """(airspeed_m_s, bank_rad, seconds) of each cell in flying order, the banks
+        alternating side."""
         out = []
         for v in self.speeds_m_s:
-            for b in self.banks_deg:
-                out.append((v, math.radians(b) * (-1.0 if len(out) % 2 else 1.0)))
+            for i, b in enumerate(self.banks_deg):
+                side = -1.0 if len(out) % 2 else 1.0
+                out.append((v, side * math.radians(b), self.hold_s + (self.settle_s if i == 0
+                                                                      else 0.0)))
         return out
 
     @property
     def duration_s(self) -> float:
-        return len(self.cells) * self.hold_s
+        return sum(c[2] for c in self.cells)
 
     def at(self, t_s: float) -> tuple[int, float, float] | None:
         """(cell index, airspeed_m_s, bank_rad) at ``t_s`` from the start; None once over."""
-        k = int(t_s // self.hold_s) if t_s >= 0 else 0
-        cells = self.cells
-        return None if k >= len(cells) else (k, *cells[k])
+        end = 0.0
+        for k, (v, bank, held) in enumerate(self.cells):
+            end += held
+            if t_s < end:
+                return k, v, bank
+        return None
 
 
 class CalibrationFlight:
@@ -130,10 +141,16 @@ class CalibrationFlight:
         self.done = True
 
     def step(self, deadline_s: float) -> None:
+        """Take what has come (at most ``MAX_BATCH`` messages: a fast vehicle never stops
+        sending), then send what is due."""
         msg = self.link.recv(deadline_s)
-        while msg is not None:
+        for _ in range(MAX_BATCH):
+            if msg is None:
+                break
             self._handle(msg)
             msg = self.link.recv(self.wall())
+        if msg is not None:
+            self._handle(msg)
         self._service()
 
     # ---- receiving ----------------------------------------------------------------------
@@ -246,6 +263,9 @@ def add_arguments(p) -> None:
                         "uav.max_bank_deg)")
     p.add_argument("--hold", type=argtypes.positive_number, default=HOLD_S, metavar="S",
                    help=f"vehicle seconds per cell (default {HOLD_S:g})")
+    p.add_argument("--settle", type=argtypes.nonnegative_number, default=SETTLE_S,
+                   metavar="S", help=f"vehicle seconds more for the first cell at each "
+                                     f"airspeed (default {SETTLE_S:g})")
     p.add_argument("--target-system", type=argtypes.system_id, default=1, metavar="N",
                    help="the vehicle's system id (default 1)")
     p.add_argument("--quiet", action="store_true", help="log warnings only")
@@ -259,7 +279,7 @@ def cmd(args) -> int:
 
     try:
         cfg = argtypes.configuration(args)
-        sweep = Sweep.for_config(cfg, args.speeds, args.banks, args.hold)
+        sweep = Sweep.for_config(cfg, args.speeds, args.banks, args.hold, args.settle)
         link = Link(args.url, source_system=args.target_system,
                     source_component=codec.MAV_COMP_ID_ONBOARD_COMPUTER,
                     target_system=args.target_system, tlog=args.log_out, reply_to="vehicle")

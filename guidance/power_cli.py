@@ -95,7 +95,8 @@ def cmd(args) -> int:
         fit = fit_table(samples, args.speeds, args.banked_deg, args.min_samples, args.fill)
     except FitError as exc:
         if exc.cells:                                # the coverage, then the refusal
-            print(format_fit(None, exc.cells, rule, samples.power_w.size, samples.looked_at))
+            print(format_fit(None, exc.cells, rule, samples.power_w.size, samples.looked_at),
+                  flush=True)
         raise UsageError(f"guidance fit-power: {exc}") from None
     print(format_fit(fit, fit.cells, rule, samples.power_w.size, samples.looked_at))
     write_power_table(args.out, fit.table, fit={

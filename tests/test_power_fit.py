@@ -17,8 +17,11 @@ import struct
 import numpy as np
 import pytest
 import yaml
+from loopback_sitl import LoopbackSitl
+from sitl_support import LOCALHOST, Proc, _spawn, start_sim, write_config
 
 from bridge.dialect import fovtrack
+from bridge.link import free_udp_port
 from guidance.argtypes import EXIT_BAD_INPUT
 from guidance.calibrate import CalibrationFlight, Sweep
 from guidance.cli import main
@@ -29,7 +32,6 @@ from guidance.planner.problem import CostModel
 from guidance.power_fit import FitError, SteadyRule, fit_table, steady_samples
 from guidance.power_log import read_flight_logs
 from guidance.power_table import PowerTable, read_power_table
-from tests.loopback_sitl import LoopbackSitl
 
 pytestmark = pytest.mark.unit
 
@@ -256,9 +258,11 @@ def test_the_sweep_alternates_sides_and_stays_in_the_envelope():
     sweep = Sweep.for_config(cfg)
     assert sweep.speeds_m_s == (16.0, 18.25, 20.5, 22.75, 25.0)
     assert sweep.banks_deg == (0.0, 15.0, 30.0)
-    banks = [b for _, b in sweep.cells]
+    banks = [b for _, b, _ in sweep.cells]
     assert all(b1 * b2 <= 0 for b1, b2 in zip(banks, banks[1:], strict=False))
     assert sweep.at(sweep.duration_s) is None and sweep.at(0.0)[0] == 0
+    assert sweep.duration_s == 5 * (3 * 20.0 + 10.0)                 # settling at each speed
+    assert sweep.at(29.9)[0] == 0 and sweep.at(30.0)[0] == 1
     with pytest.raises(ConfigError, match="--speeds: must be within"):
         Sweep.for_config(cfg, speeds=(12.0, 20.0))
 
@@ -267,7 +271,7 @@ def test_a_calibration_flight_of_the_bundled_vehicle_gives_back_table_i(tmp_path
     """Through the real MAVLink path (the codec, Link and its tlog, the sim's server) in
     process: every cell within 1 % of Table I (measured: 0.05 % at most)."""
     cfg = config_from_dict({})
-    sweep = Sweep.for_config(cfg, speeds=(16, 18, 20, 22.5, 25), hold_s=12.0)
+    sweep = Sweep.for_config(cfg, speeds=(16, 18, 20, 22.5, 25), hold_s=10.0, settle_s=6.0)
     tlog = tmp_path / "calibration.tlog"
     def flight(link, wall):
         return CalibrationFlight(link, sweep, cfg.scenario.altitude_m, wall_clock=wall)
@@ -280,3 +284,37 @@ def test_a_calibration_flight_of_the_bundled_vehicle_gives_back_table_i(tmp_path
     for c in fit.cells:
         want = paper.power_w(c.speed_m_s, math.radians(30.0) if c.banked else 0.0)
         assert abs(c.power_w / want - 1) < 0.01, c
+
+
+@pytest.mark.scenario
+def test_guidance_calibrate_against_sim_vehicle_gives_back_the_table_it_flies(tmp_path):
+    """The two programs on UDP (sim-vehicle at 50x): the sim draws from a table that is not
+    Table I (``fuel.table_file``), and ``fit-power`` of the calibration's tlog gives it back
+    within 1 % in every cell."""
+    own = tmp_path / "own.yaml"
+    own.write_text(yaml.safe_dump(OWN.to_doc()))
+    cfg = with_overrides(config_from_dict({}), {"fuel.table_file": str(own)})
+    cfg_path = write_config(tmp_path, cfg)
+    port = free_udp_port()
+    tlog = tmp_path / "calibration.tlog"
+    log = tmp_path / "calibrate.log"
+    cal = Proc(_spawn("guidance", ["calibrate", "--mavlink", f"udpin:{LOCALHOST}:{port}",
+                                   "--tlog", tlog, "--config", cfg_path, "--speeds",
+                                   "16,20,25", "--banks", "0,30", "--hold", "12",
+                                   "--settle", "8"], log), log)
+    sweep_s = 3 * (2 * 12 + 8)
+    sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{port}", speedup=50.0,
+                    duration_s=sweep_s + 6)
+    try:
+        assert sim.wait(60.0) == 0, cal.text()
+        assert cal.wait(20.0) == 0, cal.text()
+    finally:
+        sim.kill()
+        cal.kill()
+    assert "sweep done" in cal.text()
+    out = tmp_path / "fit.yaml"
+    assert main(["fit-power", str(tlog), "--out", str(out), "--speeds", "15,20,26",
+                 "--banked-deg", "35"]) == 0
+    fitted = read_power_table(out)
+    for got, want in ((fitted.level_w, OWN.level_w), (fitted.banked_w, OWN.banked_w)):
+        assert np.all(np.abs(np.array(got) / np.array(want) - 1) < 0.01), (got, want)
