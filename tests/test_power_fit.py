@@ -289,9 +289,9 @@ def test_a_calibration_flight_of_the_bundled_vehicle_gives_back_table_i(tmp_path
 @pytest.mark.scenario
 def test_guidance_calibrate_against_sim_vehicle_gives_back_the_table_it_flies(tmp_path):
     """The two programs on UDP (sim-vehicle at 25x; each cell held 16 s, which leaves at
-    least 10 steady BATTERY_STATUS samples a cell on a loaded machine): the sim draws from a table that is not
-    Table I (``fuel.table_file``), and ``fit-power`` of the calibration's tlog gives it back
-    within 1 % in every cell."""
+    least 10 steady BATTERY_STATUS samples a cell on a loaded machine): the sim draws from a
+    table that is not Table I (``fuel.table_file``), and ``fit-power`` of the calibration's
+    tlog gives it back within 1 % in every cell."""
     own = tmp_path / "own.yaml"
     own.write_text(yaml.safe_dump(OWN.to_doc()))
     cfg = with_overrides(config_from_dict({}), {"fuel.table_file": str(own)})
