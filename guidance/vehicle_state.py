@@ -295,8 +295,8 @@ class VehicleState:
             return airspeed
         if not self._ground_said:
             self._ground_said = True
-            self.notes.append(f"t={t_s:.2f} s: no airspeed from the vehicle: its speed loop "
-                              "runs on the ground speed")
+            self.notes.append(Note.warn(f"t={t_s:.2f} s: no airspeed from the vehicle: its "
+                                        "speed loop runs on the ground speed"))
         return s.speed_m_s
 
     def flight_row(self, t_s: float, **commanded) -> dict:

@@ -17,6 +17,8 @@ from bridge.link import LinkCounters
 from guidance.config import config_from_dict
 from guidance.cue import CueError
 from guidance.daemon import Daemon, DaemonSettings
+from guidance.freshness import MaxAges
+from guidance.vehicle_state import VehicleState
 from sim_vehicle.vehicle import SimWorld
 
 pytestmark = pytest.mark.unit
@@ -333,8 +335,21 @@ def test_px4_without_airspeed_keeps_its_setpoints_on_the_ground_speed(caplog):
     sent = link.of_type("SET_ATTITUDE_TARGET")[n0:]
     assert len(sent) >= 45                 # the 10 Hz stream goes on: OFFBOARD is kept
     assert all(0.0 < c.thrust <= 1.0 for c in sent)
-    said = [r for r in caplog.records if "ground speed" in r.getMessage()]
-    assert len(said) == 1
+    said = [r.getMessage() for r in caplog.records if "ground speed" in r.getMessage()]
+    assert len(said) == 1, said
+
+
+def test_the_speed_loop_on_the_ground_speed_is_said_once_as_a_warning():
+    """PX4 SIH, 280 s into a mission: VFR_HUD's airspeed NaN (refused) while the freshness
+    rule had not yet called the airspeed stale; the note was a bare string, and the daemon's
+    log call on it raised (AttributeError: 'str' object has no attribute 'warning')."""
+    cfg = config_from_dict({})
+    v = VehicleState(fields.GeoOrigin(39.0, -84.0, 300.0), MaxAges.from_config(cfg.daemon))
+    v.feed("LOCAL_POSITION_NED", codec.decode(_from(codec.encode_local_position_ned(
+        10.0, 0.0, 0.0, -500.0, 15.0, 0.0, 0.0))), 10.0)
+    assert v.airspeed_or_ground_m_s(10.2) == pytest.approx(15.0)
+    assert v.airspeed_or_ground_m_s(10.3) == pytest.approx(15.0)
+    assert len(v.notes) == 1 and v.notes[0].warning and "ground speed" in v.notes[0]
 
 
 @pytest.mark.parametrize("camera_apart", [False, True])
