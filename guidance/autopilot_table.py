@@ -144,9 +144,10 @@ def _mean_obs(row: dict) -> float:
     return float(np.mean(row["observed_pct"]))
 
 
-def _mean(values) -> float | None:
+def _mean(values, of=np.mean) -> float | None:
+    """``of`` (the mean, or max / min) of the values that are there; None if none is."""
     v = [x for x in values if x is not None]
-    return float(np.mean(v)) if v else None
+    return float(of(v)) if v else None
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
@@ -174,10 +175,10 @@ def aggregate(rows: list[dict]) -> list[dict]:
                 "roll_err_deg_median": _mean(r["roll_err_deg_median"] for r in rs),
                 "roll_err_deg_p90": _mean(r["roll_err_deg_p90"] for r in rs),
                 "roll_err_deg_p90_settled": _mean(r["roll_err_deg_p90_settled"] for r in rs),
-                "altitude_dev_m_max": max(r["altitude_dev_m_max"] for r in rs),
-                "airspeed_m_s_min": min(r["airspeed_m_s_min"] for r in rs),
-                "airspeed_m_s_max": max(r["airspeed_m_s_max"] for r in rs),
-                "roll_deg_max": max(r["roll_deg_max"] for r in rs),
+                "altitude_dev_m_max": _mean((r["altitude_dev_m_max"] for r in rs), max),
+                "airspeed_m_s_min": _mean((r["airspeed_m_s_min"] for r in rs), min),
+                "airspeed_m_s_max": _mean((r["airspeed_m_s_max"] for r in rs), max),
+                "roll_deg_max": _mean((r["roll_deg_max"] for r in rs), max),
                 "late_plans": sum(r["deadline_misses"] for r in rs),
                 "plans": sum(r["plans"] for r in rs),
                 "sim_late_plans": sum(r["deadline_misses"] for r in sim),

@@ -228,6 +228,10 @@ class AutopilotRun:
         if self.camera is not None and self.camera.poll() not in (None, 0):
             raise AutopilotRunFailed(f"the camera exited with {self.camera.returncode}: "
                                      f"{_tail(self.report / 'camera.log')}")
+        n = len(self.daemons)          # the daemon in charge, unless it was killed on purpose
+        if n and self.daemons[-1].poll() not in (None, 0, -9):
+            raise AutopilotRunFailed(f"daemon {n} exited with {self.daemons[-1].returncode}: "
+                                     f"{_tail(self.daemon_file(n, 'log'))}")
 
     @property
     def control_mode(self) -> str:

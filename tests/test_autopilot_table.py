@@ -78,6 +78,15 @@ def test_aggregate_means_extremes_and_failures():
     assert "| 500m-1 | arduplane | 2 | 1 | 1 | 20.0 (6.0) | 30 (60) |" in lines[2]
 
 
+def test_a_row_without_an_envelope_figure_is_left_out_of_that_extreme():
+    """A run whose trace had nothing after the handover (seen: the daemon died 340 s in)
+    has altitude_dev_m_max None: the extreme is over the others', not a TypeError."""
+    rows = [_row("500m-1", "px4", 0, 3.0, [80.0], altitude_dev_m_max=4.0),
+            _row("500m-1", "px4", 1, 3.0, [80.0], altitude_dev_m_max=None)]
+    (a,) = at.aggregate(rows)
+    assert a["altitude_dev_m_max"] == 4.0 and a["seeds"] == [0, 1]
+
+
 @pytest.mark.parametrize("argv,says", [
     (["--vehicles", "px4"], "px4 needs --px4 PATH"),
     (["--vehicles", "arduplane,foo"], "comma-separated list of arduplane, px4"),
