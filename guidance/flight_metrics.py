@@ -13,7 +13,9 @@ handover (the first sample in the control mode):
 
 - ``altitude_dev_m_max``: the largest |height - mission altitude| from handover + ``settle_s``
   (20 s) on;
-- ``airspeed_m_s_min`` / ``_max``, ``roll_deg_max`` (|roll|), over the window;
+- ``airspeed_m_s_min`` / ``_max`` over the window, ``roll_deg_max`` (|roll|) from handover +
+  ``SETTLED_S`` (1 s) on: the bank at the handover is the autopilot's own (ArduPlane SITL
+  loiters at 34 deg), and rolling out of it takes about a second;
 - ``roll_err_deg_median`` / ``_p90``: |commanded bank - measured roll| while commanding, and
   ``roll_err_deg_p90_settled``: the same from 1 s after each change of the commanded bank on
   (a reversal of 60 deg takes an autopilot about a second: the samples at the switch measure
@@ -137,8 +139,9 @@ def flight_metrics(flight: list[dict], mission_altitude_m: float, *, settle_s: f
     if np.isfinite(airspeed).any():
         out["airspeed_m_s_min"] = float(np.nanmin(airspeed))
         out["airspeed_m_s_max"] = float(np.nanmax(airspeed))
-    if np.isfinite(roll).any():
-        out["roll_deg_max"] = float(np.degrees(np.nanmax(np.abs(roll))))
+    ours = (t >= t[0] + SETTLED_S) & np.isfinite(roll)        # rolled out of its own bank
+    if ours.any():
+        out["roll_deg_max"] = float(np.degrees(np.max(np.abs(roll[ours]))))
     cmd = np.array([r["commanding"] for r in rows], dtype=bool)
     bank_cmd = _col(rows, "bank_cmd_rad")
     ok = cmd & np.isfinite(roll)

@@ -49,6 +49,18 @@ def test_roll_errors_all_and_settled():
     assert m["roll_deg_max"] == pytest.approx(math.degrees(0.5))
 
 
+def test_roll_max_leaves_out_the_autopilots_own_bank_at_the_handover():
+    """ArduPlane SITL hands over from its loiter at 34 deg (seen: 34.2 deg at handover, 0.6
+    deg half a second later); the daemon's flight is judged from 1 s after the handover."""
+    rows = [_row(i * 0.5, commanding=i >= 4, roll=math.radians(34.0 if i <= 5 else 25.0))
+            for i in range(40)]
+    m = flight_metrics(rows, 500.0)
+    assert m["handover_t_s"] == 2.0
+    assert m["roll_deg_max"] == pytest.approx(25.0)           # 34 at 2.0 and 2.5 s: not ours
+    rows[7]["roll_rad"] = math.radians(33.0)                  # 3.5 s: ours, counted
+    assert flight_metrics(rows, 500.0)["roll_deg_max"] == pytest.approx(33.0)
+
+
 def test_energy_from_the_battery_and_from_table_one():
     rows = [_row(i * 1.0, v=16.0, roll=0.0, e=2.0 + i / 3600.0 * 50.0) for i in range(401)]
     m = flight_metrics(rows, 500.0)
