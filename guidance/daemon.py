@@ -105,7 +105,8 @@ class Daemon:
         self._next_flight_s = 0.0
         self._stop = False
         self.hold = hold                  # no mission until ``release`` (the cue is coming)
-        self.start_rule = MissionStart(camera_link is not None, cfg.camera.frame_period_s)
+        self.start_rule = MissionStart(lambda: self.camera_link is not None,
+                                       cfg.camera.frame_period_s)
         self.samples: list = []
         self.ledger = PlanLedger(cfg.daemon.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S

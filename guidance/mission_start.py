@@ -14,16 +14,24 @@ vehicle seconds in, a start time out.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 FIRST_FRAME_PERIODS = 2.0
 
 
 class MissionStart:
-    """The start rule for a daemon whose camera is apart (``camera_apart``) or not."""
+    """The start rule for a daemon whose camera is apart or not (``camera_apart()``, asked at
+    each decision: the daemon's command line opens the camera's link after the daemon is
+    made)."""
 
-    def __init__(self, camera_apart: bool, frame_period_s: float):
-        self.camera_apart = camera_apart
+    def __init__(self, camera_apart: Callable[[], bool], frame_period_s: float):
+        self._camera_apart = camera_apart
         self.wait_s = FIRST_FRAME_PERIODS * frame_period_s
         self.ready_s: float | None = None      # the first position the mission could start at
+
+    @property
+    def camera_apart(self) -> bool:
+        return self._camera_apart()
 
     def on_position(self, t_s: float) -> tuple[float, str] | None:
         """(start time, why) at a position at ``t_s`` (not held, not started), or None: wait."""

@@ -362,8 +362,9 @@ def test_with_a_camera_of_its_own_the_mission_starts_on_its_frame_grid(camera_ap
     cfg = config_from_dict({"scenario": {"duration_s": 60.0}})
     link, camera, wall = FakeLink(), FakeLink(), Clock()
     prior = SimWorld(cfg, 0).prior()
-    d = Daemon(link, cfg, prior, DaemonSettings(), wall_clock=wall, hold=True,
-               camera_link=camera if camera_apart else None)
+    d = Daemon(link, cfg, prior, DaemonSettings(), wall_clock=wall, hold=True)
+    if camera_apart:
+        d.camera_link = camera             # as the command line does, once the daemon is made
     v = ScriptedVehicle(cfg, d, link, wall, codec.ARDUPLANE_MODE_GUIDED,
                         camera=camera if camera_apart else None)
     v.fly(5.3)
