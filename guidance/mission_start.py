@@ -6,10 +6,10 @@ vehicle's own link (the bundled sim-vehicle) they are: its frames are on the gri
 position. A camera of its own (``guidance --camera URL``) keeps its own phase: the mission
 starts at its first frame. Seen on ArduPlane SITL before this rule: plans at 217.56 + 2k s,
 frames at 218.0 + 2k s, so each frame was taken 0.44 s into the next bank, a roll the plan never
-assumed (mean error 14-40 m, 16-34 % of frames on the target, against 6-9 m and 57-64 % on the
-bundled vehicle, same seeds). Without a frame within ``FIRST_FRAME_PERIODS`` frame periods of
-the first position the mission starts all the same, off the camera's grid (and says so). Pure:
-vehicle seconds in, a start time out.
+assumed (|roll - planned bank| at the frames: median 33 deg; 0.3 deg with the rule, seed 0).
+Without a frame within ``FIRST_FRAME_PERIODS`` frame periods of the first position the
+mission starts all the same, off the camera's grid (and says so). Pure: vehicle seconds in,
+a start time out.
 """
 
 from __future__ import annotations
