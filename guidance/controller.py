@@ -180,22 +180,27 @@ class GuidanceController:
         self.next_sample_s = t_s + self.step_s
         return self.estimate(t_s)
 
-    def planner_for(self, frames_per_step: int, height_m: float | None = None):
-        """The planner for ``frames_per_step`` frames a step and a camera ``height_m`` above
-        the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``)."""
+    def planner_for(self, frames_per_step: int, height_m: float | None = None,
+                    turn_factor: float = 1.0):
+        """The planner for ``frames_per_step`` frames a step, a camera ``height_m`` above
+        the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``) and
+        the airframe's turn factor (rounded to 0.01; ``guidance.turn_fit``)."""
         h = self.cfg.scenario.altitude_m if height_m is None else float(round(height_m))
-        key = (frames_per_step, h)
+        k = 1.0 if turn_factor == 1.0 else round(turn_factor, 2)
+        key = (frames_per_step, h, k)
         p = self._planners.get(key)
         if p is None:
             cfg = self.cfg if h == self.cfg.scenario.altitude_m else \
                 with_overrides(self.cfg, {"scenario.altitude_m": h})
-            p = self._planners[key] = make_planner(cfg, frames_per_step)
+            p = self._planners[key] = make_planner(cfg, frames_per_step, turn_factor=k)
         return p
 
-    def make_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None) -> PlanStamp:
+    def make_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None,
+                  turn_factor: float = 1.0) -> PlanStamp:
         """Plan at instant ``t_s`` from the UAV state (4,) = (north_m, east_m, speed_m_s,
         heading_rad) at that instant, with the camera at the measured ``height_m`` (None: the
-        configured altitude); warm-started from the previous plan advanced to now."""
+        configured altitude) and the airframe's turn factor; warm-started from the previous
+        plan advanced to now."""
         means, covs = self.tracker.predicted(t_s)
         warm = None
         if self.plan is not None:
@@ -203,7 +208,7 @@ class GuidanceController:
             warm = shift_plan(self.plan.controls, steps)
         fps = self.frames_per_step(t_s)
         belief = Belief(np.asarray(uav, float), means, covs)
-        result = self.planner_for(fps, height_m).plan(belief, warm)
+        result = self.planner_for(fps, height_m, turn_factor).plan(belief, warm)
         self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
                               belief, warm)
         self.next_plan_s = t_s + self.replan_s

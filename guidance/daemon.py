@@ -59,6 +59,7 @@ from guidance.mission_start import MissionStart
 from guidance.models.kinematics import uav_step
 from guidance.plan_ledger import PlanLedger
 from guidance.speed_height import SpeedHeightController
+from guidance.turn_fit import PlanTurn
 from guidance.vehicle_state import FEEDS, VehicleState
 from guidance.vehicle_time import VehicleTime
 
@@ -87,6 +88,7 @@ class Daemon:
         self.ctl = GuidanceController(cfg, prior)
         self.handover = Handover.for_profile(p, set_mode=st.set_mode)
         self.speed_height = SpeedHeightController() if p.speed_height == "daemon" else None
+        self.turn = PlanTurn(cfg.daemon.turn_rate_factor, cfg.planner.step_s)  # measured k
         o = cfg.origin
         self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m),
                                     MaxAges.from_config(cfg.daemon))
@@ -376,18 +378,18 @@ class Daemon:
         if sample is None:
             return
         uav = sample.as_array()
+        k = self.turn.factor_at(ctl.plan, t_p, sample.course_rad, self.handover.commanding)
         if t_p - sample.t_s > 1e-6:                      # predict the gap with the model
             accel, bank = ctl.control_at(sample.t_s) or (0.0, 0.0)
             u = self.cfg.uav
-            n, e, v, h = uav_step(*uav, accel, bank, t_p - sample.t_s, u.min_speed_m_s,
-                                  u.max_speed_m_s)
-            uav = np.array([n, e, v, h])
+            uav = np.array(uav_step(*uav, accel, bank, t_p - sample.t_s, u.min_speed_m_s,
+                                    u.max_speed_m_s, 0.0, 0.0, k))
         if ctl.wait_for(t_p):
             self.counters.plans_without_frame += 1
         height = self.vehicle.height_m(t_p)
         w0 = self.wall()
         plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
-                             and height >= MIN_PLAN_HEIGHT_M else None)
+                             and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k)
         w1 = self.wall()
         self._send_command(self.schedule.after_plan(t_p, self.time.now(w1)))
         self.ledger.add({"t_s": t_p, "ms": (w1 - w0) * 1e3,
@@ -395,6 +397,7 @@ class Daemon:
                          else (w0 - self.time.rate.last[0]) * 1e3,
                          "frames_per_step": plan.frames_per_step,
                          "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
+                         "turn_factor": k,
                          "uav": uav.tolist(), "controls": plan.controls.tolist()},
                         None, w1)
         self._finish_latencies()

@@ -28,6 +28,7 @@ def summary(d) -> dict:
         "signing": None if signing is None else asdict(signing),
         "handover": d.handover.snapshot(),
         "position_source": d.vehicle.source,
+        "turn_fit": d.turn.snapshot(),
         "freshness": {**d.vehicle.freshness.snapshot(), "old_frames": d.vehicle.old_frames},
         **asdict(d.counters),
     }

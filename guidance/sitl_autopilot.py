@@ -342,6 +342,7 @@ class AutopilotRun:
             "commands_sent": d["commands_sent"], "plans": d["plans"],
             "plan_ms_median": d["plan_ms_median"], "deadline_misses": d["deadline_misses"],
             "handover": d.get("handover"), "position_source": d.get("position_source"),
+            "turn_fit": d.get("turn_fit"),
             "stale_events": d["stale_events"], "daemons": len(self.daemons),
         })
         return out

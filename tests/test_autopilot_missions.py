@@ -58,6 +58,7 @@ def _mission(vehicle: str):
 # target seen in a tenth of the frames, never lost for 100 s.
 ERROR_M_MAX = 75.0
 OBSERVED_PCT_MIN = 10.0
+TURN_FACTOR = {"arduplane": (0.45, 0.8), "px4": (0.75, 1.1)}
 
 
 @pytest.mark.parametrize("vehicle,instance", [("arduplane", 4), ("px4", 4)])
@@ -70,7 +71,7 @@ def test_a_400_s_mission_flies_the_envelope(vehicle, instance, tmp_path):
         "error_m_mean", "observed_pct", "altitude_dev_m_max", "airspeed_m_s_min",
         "airspeed_m_s_max", "roll_deg_max", "roll_err_deg_median", "roll_err_deg_p90",
         "roll_err_deg_p90_settled", "energy_wh", "energy_table_wh", "deadline_misses",
-        "wall_s")}) + f"; bundled vehicle: error {ref['error_m_mean']:.1f} m, observed "
+        "wall_s", "turn_fit")}) + f"; bundled vehicle: error {ref['error_m_mean']:.1f} m, observed "
         f"{ref['observed_pct'][0]:.0f} %, energy {ref['energy_wh']:.2f} Wh")
     assert not s["crashed"] and s["height_m_min"] > 400.0
     assert s["duration_s"] == pytest.approx(400.0, abs=1.0)
@@ -85,6 +86,10 @@ def test_a_400_s_mission_flies_the_envelope(vehicle, instance, tmp_path):
     assert ref["all_observed"] and not ref["lost_at_end"]
     assert s["error_m_mean"] <= ERROR_M_MAX and s["observed_pct"][0] >= OBSERVED_PCT_MIN
     assert s["deadline_misses"] <= s["plans"] // 5         # as the bundled vehicle's tests
+    # the daemon measured the autopilot's turn (guidance.turn_fit): ArduPlane flies about 0.6
+    # of each planned turn, PX4 about 0.9 (their records of session 5, 10 seeds each)
+    k = s["turn_fit"]["factor"]
+    assert k is not None and TURN_FACTOR[vehicle][0] <= k <= TURN_FACTOR[vehicle][1]
 
 
 def _daemon_log(run: AutopilotRun, n: int = 1) -> str:

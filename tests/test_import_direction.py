@@ -47,7 +47,8 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "guidance.handover", "guidance.vehicle_state", "guidance.freshness",
                 "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
                 "guidance.plan_ledger", "guidance.daemon_record", "guidance.frame_intake",
-                "guidance.vehicle_time", "guidance.mission_start", "guidance.calibrate"),
+                "guidance.vehicle_time", "guidance.mission_start", "guidance.calibrate",
+                "guidance.turn_fit"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",

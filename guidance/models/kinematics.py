@@ -13,21 +13,24 @@ GRAVITY_M_S2 = 9.80665
 
 @njit(cache=True, fastmath=False)
 def uav_step(north_m, east_m, speed_m_s, heading_rad, accel_m_s2, bank_rad, dt_s,
-             min_speed_m_s, max_speed_m_s, wind_n_m_s=0.0, wind_e_m_s=0.0):
+             min_speed_m_s, max_speed_m_s, wind_n_m_s=0.0, wind_e_m_s=0.0, turn_factor=1.0):
     """One explicit-Euler step of the paper's kinematics in an air mass (old values on the
     right). ``speed_m_s`` is the airspeed and ``heading_rad`` the air heading (the body's
     yaw); the wind ``(w_n, w_e)`` (where the air blows towards, held over the step) carries
     the aircraft over the ground:
 
     p' = p + V dt cos(theta) + w_n dt,  q' = q + V dt sin(theta) + w_e dt,
-    theta' = theta + g dt tan(phi) / V,  V' = clip(V + a dt, Vmin, Vmax).
+    theta' = theta + k g dt tan(phi) / V,  V' = clip(V + a dt, Vmin, Vmax).
 
     Without wind (the default, the paper's still air and the planner's model) the drift terms
-    add an exact zero. Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
+    add an exact zero. ``turn_factor`` is k, the airframe's measured turn per coordinated turn
+    (``guidance.turn_fit``); its default 1 is the paper's coordinated turn, and multiplies
+    exactly (``1.0 * g == g``), so the paper's numbers stay bit for bit.
+    Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
     """
     n1 = north_m + speed_m_s * dt_s * math.cos(heading_rad) + wind_n_m_s * dt_s  # p += V T cos
     e1 = east_m + speed_m_s * dt_s * math.sin(heading_rad) + wind_e_m_s * dt_s   # q += V T sin
-    h1 = heading_rad + GRAVITY_M_S2 * dt_s * math.tan(bank_rad) / speed_m_s
+    h1 = heading_rad + turn_factor * GRAVITY_M_S2 * dt_s * math.tan(bank_rad) / speed_m_s
     v1 = speed_m_s + accel_m_s2 * dt_s                        # V += a T, clipped
     if v1 < min_speed_m_s:
         v1 = min_speed_m_s

@@ -11,9 +11,10 @@ __all__ = ["Belief", "CostModel", "NBOPlanner", "PlanResult", "Problem", "SLSQPP
            "make_planner", "shift_plan"]
 
 
-def make_planner(cfg: Config, frames_per_step: int = 1):
-    """The planner that ``cfg.planner.kind`` names, on the cost model of ``cfg``."""
-    model = CostModel.from_config(cfg, frames_per_step=frames_per_step)
+def make_planner(cfg: Config, frames_per_step: int = 1, turn_factor: float = 1.0):
+    """The planner that ``cfg.planner.kind`` names, on the cost model of ``cfg`` (with the
+    airframe's turn factor k, ``CostModel.from_config``)."""
+    model = CostModel.from_config(cfg, frames_per_step=frames_per_step, turn_factor=turn_factor)
     if cfg.planner.kind == "slsqp":
         return SLSQPPlanner(model)
     if cfg.planner.kind in BASELINES:

@@ -89,7 +89,8 @@ class _Law:
             accel = min(m.max_accel, max(-m.max_accel, accel))
             bank = min(m.max_bank, max(-m.max_bank, bank))
             controls[k] = accel, bank
-            n, e, v, hd = uav_step(n, e, v, hd, accel, bank, m.step_s, self.min_v, self.max_v)
+            n, e, v, hd = uav_step(n, e, v, hd, accel, bank, m.step_s, self.min_v, self.max_v,
+                                   0.0, 0.0, m.turn_factor)
         problem = m.problem(belief)
         cost, traj, traces = problem.rollout(controls)
         return PlanResult(True, cost, controls, traj, traces, problem.n_evals, self.name)
@@ -105,9 +106,9 @@ class _Law:
         return n + v * t * math.cos(hd), e + v * t * math.sin(hd)
 
     def steer(self, heading_rad: float, desired_rad: float, speed_m_s: float) -> float:
-        """Deadbeat bank: heading ``desired`` at the end of the step, tan(phi) = V dpsi/(g T)."""
+        """Deadbeat bank: heading ``desired`` at the end of the step, tan(phi) = V dpsi/(k g T)."""
         rate = _wrap(desired_rad - heading_rad) / self.model.step_s
-        return math.atan(speed_m_s * rate / GRAVITY_M_S2)
+        return math.atan(speed_m_s * rate / (self.model.turn_factor * GRAVITY_M_S2))
 
     def speed_accel(self, speed_m_s: float, distance_m: float) -> float:
         want = self.max_v if distance_m > self.far_m else self.min_v

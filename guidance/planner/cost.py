@@ -42,7 +42,8 @@ from guidance.models.measurement import measurement_cov
 I_STEP_S, I_MIN_V, I_MAX_V, I_ALT, I_TAN_W, I_TAN_H = 0, 1, 2, 3, 4, 5
 I_RANGE_FRAC, I_ANGLE_SIG, I_REFF_B = 6, 7, 8
 I_LAMBDA1, I_LAMBDA2, I_GAMMA, I_ROBUST, I_FRAMES, I_BANKED_RAD = 9, 10, 11, 12, 13, 14
-N_PRM = 15
+I_TURN = 15                         # k of theta' = theta + k g dt tan(phi) / V (1: the paper)
+N_PRM = 16
 
 
 def pvis_unit_points(n_rings: int, per_ring: int) -> np.ndarray:
@@ -166,7 +167,7 @@ def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level
             power_sum += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
                                  prm[I_BANKED_RAD])
             un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, dt, prm[I_MIN_V],
-                                      prm[I_MAX_V])
+                                      prm[I_MAX_V], 0.0, 0.0, prm[I_TURN])
             if c < n_rec:
                 traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
                 traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh

@@ -195,15 +195,16 @@ def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel)
     """Normalised sequence (H, 2) turning towards one target's nominal track, bank-limited."""
     n, e, v, hd = (float(x) for x in problem.belief.uav)
     lo, hi = float(model.prm[K.I_MIN_V]), float(model.prm[K.I_MAX_V])
-    dt, max_bank = model.step_s, model.max_bank
+    dt, max_bank, turn = model.step_s, model.max_bank, model.turn_factor
     seq = np.empty((model.horizon, 2))
     for k in range(model.horizon):
         tn, te = problem.nominal_pos[k + 1, target]
         err = math.remainder(math.atan2(te - e, tn - n) - hd, 2.0 * math.pi)
-        bank = math.atan(err * v / (GRAVITY_M_S2 * dt))          # turn rate that closes err
+        bank = math.atan(err * v / (turn * GRAVITY_M_S2 * dt))   # turn rate that closes err
         bank = min(max_bank, max(-max_bank, bank))
         seq[k, 0], seq[k, 1] = accel_frac, (bank / max_bank if max_bank > 0 else 0.0)
-        n, e, v, hd = uav_step(n, e, v, hd, accel_frac * model.max_accel, bank, dt, lo, hi)
+        n, e, v, hd = uav_step(n, e, v, hd, accel_frac * model.max_accel, bank, dt, lo, hi,
+                               0.0, 0.0, turn)
     return seq
 
 

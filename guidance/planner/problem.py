@@ -60,8 +60,16 @@ class CostModel:
     reach_m: float
     footprint_half_m: tuple = field(default=(0.0, 0.0))  # (along, cross) wings level
 
+    @property
+    def turn_factor(self) -> float:
+        """k of the turn the plans assume, ``theta' = theta + k g dt tan(phi) / V``."""
+        return float(self.prm[K.I_TURN])
+
     @classmethod
-    def from_config(cls, cfg: Config, frames_per_step: int = 1) -> CostModel:
+    def from_config(cls, cfg: Config, frames_per_step: int = 1,
+                    turn_factor: float = 1.0) -> CostModel:
+        """The model of ``cfg``; ``turn_factor`` is the airframe's measured k
+        (``guidance.turn_fit``; 1, the paper's coordinated turn, for every in-process run)."""
         pl, cam = cfg.planner, cfg.camera
         geo = CameraGeometry.from_sensor(cam.sensor_width_mm, cam.sensor_height_mm,
                                          cam.focal_length_mm)
@@ -80,6 +88,7 @@ class CostModel:
         prm[K.I_ROBUST] = 1.0 if cfg.mode == "robust" else 0.0
         prm[K.I_FRAMES] = float(frames_per_step)
         prm[K.I_BANKED_RAD] = fuel.banked_rad
+        prm[K.I_TURN] = turn_factor
         return cls(
             horizon=pl.horizon_steps,
             step_s=pl.step_s,
