@@ -96,10 +96,11 @@ daemon:
   airspeed_max_age_s: 1.0       # ours: the same for VFR_HUD's airspeed (the ground speed then)
   camera_max_age_s: 6.0         # ours: three frames at 2 s (keep it above the camera's
                                 #   frame period); an older frame is not used
-  turn_rate_factor: fit         # ours: k of the planner's turn, theta' = theta + k g dt
-                                #   tan(phi) / V; fit: measured in flight from ATTITUDE and
-                                #   VFR_HUD (1 until 20 s of turning); a number fixes it
-                                #   (1: the paper's coordinated turn; ArduPlane SITL: 0.65)
+  turn_rate_factor: 1.0         # ours: k of the planner's turn, theta' = theta + k g dt
+                                #   tan(phi) / V (1: the paper's coordinated turn); fit: the
+                                #   k the daemon measures in flight, flown against planned
+                                #   course between plans (1 until 20 s of turning). Measured
+                                #   and recorded either way (ArduPlane SITL 0.60-0.65)
 
 fuel:
   table_file: null              # ours: the aircraft's own power table (guidance fit-power

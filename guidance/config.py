@@ -210,9 +210,10 @@ class DaemonConfig(_Section):
     attitude_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
     airspeed_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
     camera_max_age_s: float = _f(6.0, added=True, lo=0.0, lo_open=True, hi=600.0)
-    # k of the planner's turn, theta' = theta + k g dt tan(phi) / V: "fit" measures it in
-    # flight (guidance.turn_fit; 1 until 20 s of turning is seen), a number fixes it
-    turn_rate_factor: float | str = _f("fit", added=True, lo=0.3, hi=1.5, choices=("fit",))
+    # k of the planner's turn, theta' = theta + k g dt tan(phi) / V: a number fixes it (1: the
+    # paper's turn); "fit" plans with the k measured in flight (guidance.turn_fit; 1 until
+    # 20 s of turning is seen). The fit is measured and recorded either way.
+    turn_rate_factor: float | str = _f(1.0, added=True, lo=0.3, hi=1.5, choices=("fit",))
 
 
 @dataclass(frozen=True)

@@ -1,11 +1,17 @@
 """The aircraft's measured turn response: how much of each planned turn it flies.
 
 The planner's kinematics (paper equation 1) turn the heading at ``g tan(phi) / V`` for the
-commanded bank, a coordinated turn with the bank reached at once. A real autopilot reaches the
-bank late and may skid: ArduPlane's SITL plane in GUIDED, rolled by SET_ATTITUDE_TARGET,
-turns its course by about 0.6 of each planned turn (tests and README), so a plan that assumes
-1 turns back to a target too fast and misses it. The daemon measures the ratio k in flight and
-plans with ``theta' = theta + k g dt tan(phi) / V`` (``guidance.models.uav_step``):
+commanded bank, a coordinated turn with the bank reached at once. A real autopilot may fly
+less: ArduPlane's SITL plane in GUIDED, rolled by SET_ATTITUDE_TARGET, turns its course by
+0.60-0.65 of each planned turn (10 seeds; tests and README), and not from its roll's lag (a
+first-order lag of 0.3-0.9 s in the model leaves the ratio at 0.66-0.68): it flies about 22
+deg for 25 commanded and turns slower than ``g tan(phi) / V`` at that. The daemon measures the
+ratio k in flight, records it (``turn_fit`` in its summary), and with
+``daemon.turn_rate_factor: fit`` plans with ``theta' = theta + k g dt tan(phi) / V``
+(``guidance.models.uav_step``); the default, 1, plans the paper's turn. Planning with the fit
+is not the default because it did not track better: on ArduPlane the fit then fell to 0.50
+(sustained 25 deg turns fly less than the reversals of k = 1 plans) and the mean error of two
+seeds was 22 m against 19 m. The measurement:
 
 - at each plan, the interval since the previous plan (one replanning period, flown under that
   plan's commands throughout) gives one sample: the course the vehicle flew, ``flown =
@@ -20,10 +26,10 @@ plans with ``theta' = theta + k g dt tan(phi) / V`` (``guidance.models.uav_step`
   k clipped to ``BOUNDS`` (0.3, 1.5): outside them the measurement is wrong, not the airframe.
 
 The ratio is of the closed loop (autopilot and airframe), which is what a plan's commands
-meet: the roll's lag and overshoot are in it, as is a skid. In wind the course turns faster
+meet: the roll's lag and overshoot are in it, as is a skid; it depends on what is commanded,
+so a single k is a summary, not a model of the airframe. In wind the course turns faster
 downwind than upwind; over whole turns that averages out, as it does in the planner's still-air
-model that this k serves. ``daemon.turn_rate_factor`` a number fixes k instead (1: the
-paper's turn). Pure: plans and courses in, a number out; no clock, no I/O.
+model that this k serves. Pure: plans and courses in, a number out; no clock, no I/O.
 """
 
 from __future__ import annotations

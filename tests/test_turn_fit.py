@@ -160,9 +160,10 @@ def test_the_planner_predicts_with_the_factor_it_was_given():
 
 
 def test_the_config_key_takes_fit_or_a_factor_in_bounds():
-    assert Config().daemon.turn_rate_factor == "fit"
-    assert with_overrides(Config(), {"daemon.turn_rate_factor": 0.7}).daemon.turn_rate_factor \
-        == 0.7
+    assert Config().daemon.turn_rate_factor == 1.0
+    for good in (0.7, "fit"):
+        assert with_overrides(Config(), {"daemon.turn_rate_factor": good}).daemon \
+            .turn_rate_factor == good
     for bad in (0.1, 2.0, "auto"):
         with pytest.raises(ConfigError, match="daemon.turn_rate_factor"):
             with_overrides(Config(), {"daemon.turn_rate_factor": bad})
