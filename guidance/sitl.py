@@ -79,8 +79,9 @@ class Children:
 
 
 def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
-          daemon_args=(), port: int | None = None) -> Children:
-    """Write the configuration and the cue into ``report``, start the daemon, then the sim."""
+          daemon_args=(), port: int | None = None, sim_port: int | None = None) -> Children:
+    """Write the configuration and the cue into ``report``, start the daemon, then the sim
+    (sending to the daemon's ``port``, or to ``sim_port``: a relay in between, say)."""
     report.mkdir(parents=True, exist_ok=True)
     cfg_path, cue_path = report / "config.yaml", report / "cue.yaml"
     cfg_path.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
@@ -94,7 +95,8 @@ def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
         stderr=open(report / "daemon.log", "wb"), env=env)
     sim = subprocess.Popen(
-        python_cmd("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{port}", "--config",
+        python_cmd("sim_vehicle.cli", "--mavlink", f"udpout:127.0.0.1:{sim_port or port}",
+                   "--config",
                    cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
                    cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
                    STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
@@ -111,13 +113,18 @@ def _tail(path: Path, n: int = 5) -> str:
 
 
 def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, sim_args=(),
-        daemon_args=(), backstop_s: float | None = None) -> dict:
-    """One mission: start both, wait for the sim to finish, stop the daemon, summarise."""
+        daemon_args=(), backstop_s: float | None = None, port: int | None = None,
+        sim_port: int | None = None, on_start=None) -> dict:
+    """One mission: start both, wait for the sim to finish, stop the daemon, summarise.
+    ``port`` / ``sim_port`` as ``start``'s; ``on_start(children)`` is called once both run."""
     duration = cfg.scenario.duration_s
     backstop_s = backstop_s or 3.0 * duration / speedup + STARTUP_ALLOWANCE_S
     t0 = time.monotonic()
-    kids = start(cfg, seed, speedup, report, sim_args=sim_args, daemon_args=daemon_args)
+    kids = start(cfg, seed, speedup, report, sim_args=sim_args, daemon_args=daemon_args,
+                 port=port, sim_port=sim_port)
     try:
+        if on_start is not None:
+            on_start(kids)
         _wait(kids, report, t0 + backstop_s, progress)
     finally:
         stop_process(kids.sim)
