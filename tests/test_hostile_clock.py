@@ -50,6 +50,9 @@ def test_one_stamp_an_hour_ahead_and_one_at_zero_move_nothing():
     assert not any(r.held or r.rebooted for r in after)
     assert c.now_s == pytest.approx(41.95) and c.reboots == 0 and c.jumps == 0
     assert c.held == 2 and c.rejected == 2
+    print(f"issue 10 case 2: gate, 20 Hz stamps, one +3600 s then one at 0: held {c.held}, "
+          f"rejected {c.rejected}, reboots {c.reboots}, jumps {c.jumps}, clock at {c.now_s:.2f} s "
+          f"(the vehicle's 41.95 s)")
 
 
 @pytest.mark.unit
@@ -64,6 +67,8 @@ def test_a_second_clock_30_s_behind_is_never_a_reboot():
             c.update(t - 30.0)                                # its own clock, 1 Hz
     assert c.reboots == 0 and c.jumps == 0 and c.held == 100
     assert c.now_s == pytest.approx(40.0 + 0.05 * 1999)
+    print(f"issue 10 case 2: gate, 100 s at 20 Hz plus a 1 Hz clock 30 s behind: reboots "
+          f"{c.reboots}, jumps {c.jumps}, stamps held {c.held} of 100, clock at {c.now_s:.2f} s")
 
 
 @pytest.mark.unit
@@ -183,6 +188,10 @@ def test_another_component_s_clock_30_s_behind_changes_nothing(clean_60s):
     assert sent[0] > 50 and d["other_component"] == {2: sent[0]}
     assert _plans(rec) == _plans(clean_60s)
     assert "SYSTEM_TIME from component 2" in rig.text("guidance")
+    print(f"issue 10 case 2: component 2's SYSTEM_TIME 30 s behind, 1 Hz from 5 s (60 s, "
+          f"{sent[0]} sent): reboots {d['clock']['reboots']}, tracker restarts "
+          f"{d['tracker_restarts']}, skipped plans {d['skipped_plans']}, ignored "
+          f"{d['other_component']}, {len(rec['plans'])} plans == the clean run's")
 
 
 @pytest.mark.scenario
@@ -202,6 +211,10 @@ def test_one_attitude_an_hour_ahead_then_one_at_zero_changes_nothing(clean_60s):
     assert d["tracker_restarts"] == 0 and d["skipped_plans"] == 0
     assert _plans(rec) == _plans(clean_60s)
     assert rec["plans"][-1]["t_s"] < 60.0
+    print(f"issue 10 case 2: one ATTITUDE stamped +3600 s at 30 s, one at 0 at 30.5 s (60 s): "
+          f"clock {d['clock']}, tracker restarts {d['tracker_restarts']}, skipped plans "
+          f"{d['skipped_plans']}, last plan at {rec['plans'][-1]['t_s']:.1f} s, "
+          f"{len(rec['plans'])} plans == the clean run's")
 
 
 def _reboot_stamps_at(rig, t_reboot_s: float) -> None:
@@ -267,6 +280,11 @@ def test_after_a_reboot_the_tracker_goes_on_from_its_belief_not_the_cue():
     assert len(errs) >= 14 and max(errs) < 60.0, (t_boot0, errs)
     s = summarise(sim, rec, SPEEDUP)
     assert s["skipped_plans"] == 0 and s["plans"] >= 17
+    print(f"issue 10 case 2: a real reboot at 40 s (70 s): tracker restarts "
+          f"{d['tracker_restarts']}, track at restart {np.linalg.norm(track - truth[40.0]):.1f} m "
+          f"from the target and {np.linalg.norm(track - cue):.0f} m from the t = 0 cue, max "
+          f"error after {max(errs):.1f} m ({len(errs)} samples), skipped plans "
+          f"{s['skipped_plans']}")
 
 
 @pytest.mark.scenario
@@ -280,3 +298,7 @@ def test_link_delay_counts_in_the_plans_lateness():
     clean = _fly(40.0).daemon_record()["summary"]
     assert clean["plan_latency_s_max"] < 0.3 and clean["deadline_misses"] == 0
     assert math.isclose(clean["link_delay_s"], 0.0, abs_tol=0.06)
+    print(f"issue 10 case 7: 1.5 s delay to the daemon (40 s): latency {min(lat):.2f}-"
+          f"{max(lat):.2f} s, late plans {d['deadline_misses']} of {len(lat)}, link delay "
+          f"{d['link_delay_s']:.2f} s; no delay: max latency {clean['plan_latency_s_max']:.2f} "
+          f"s, late {clean['deadline_misses']}")

@@ -19,6 +19,7 @@ from loopback_sitl import LoopbackSitl
 from bridge import codec, detections
 from bridge.dialect import fovtrack
 from guidance.config import with_overrides
+from guidance.flight_metrics import tracking_metrics
 from guidance.frame_intake import CameraAt, FrameGate, FrameIntake, outside_m, pose_at
 from guidance.sitl import default_config
 from guidance.vehicle_state import UavSample
@@ -141,6 +142,8 @@ def test_a_false_header_claiming_255_detections_does_not_hold_the_real_frame():
     assert asm.add(dets[0]) is None and asm.add(dets[1]) is None
     done = asm.add(dets[2])
     assert done is not None and done.header is header and len(done.detections) == 3
+    print(f"issue 10 case 3: assembler, a 255-detection header then the real 3-detection frame: "
+          f"real frame completed with {len(done.detections)} detections")
     # a header with the seq of the next frame and another stamp waits apart from it
     _, (nxt, *nxt_dets) = _real_frame(n_targets=1, t_s=14.0, seq=8)
     assert asm.add(replace(nxt, det_count=255, time_boot_s=13.9), 13.9) is None
@@ -162,6 +165,9 @@ def test_pending_frames_are_bounded_whatever_arrives():
     (slot,) = [v for k, v in asm._pending.items() if k[0] == 5]
     assert len(slot[0]) == asm.MAX_HEADERS
     assert len(asm._done) <= 32
+    print(f"issue 10 case 3: assembler, 38,000 false headers then 199 of one frame: pending "
+          f"{len(asm._pending)} (max {asm.max_pending}), dropped incomplete "
+          f"{asm.dropped_incomplete}, headers kept for the one frame {len(slot[0])}")
 
 
 # ---- in process ----------------------------------------------------------------------------
@@ -204,6 +210,10 @@ def test_empty_frames_with_a_180_km_footprint_change_nothing(clean_60s):
     assert d["frames"] == clean_60s["summary"]["frames"] == 30
     assert _plans(rec) == _plans(clean_60s)
     assert rig.text("guidance").count("no camera could have taken") == 1
+    print(f"issue 10 case 3: {st['seq'] - 10**6} empty frames, 180 km footprint, 100/s from "
+          f"20 to 32 s (60 s): dropped {d['frames_dropped']}, real frames kept {d['frames']} of "
+          f"{clean_60s['summary']['frames']}, mean track error "
+          f"{tracking_metrics(rig.sim_record(), rec)['error_m_mean']:.1f} m, plans == clean")
 
 
 @pytest.mark.scenario
@@ -230,3 +240,53 @@ def test_a_false_header_before_each_real_frame_changes_nothing(clean_60s):
     d = rec["summary"]
     assert sent[0] == 30 and d["frames"] == 30 and d["assembler"]["completed"] == 30
     assert _plans(rec) == _plans(clean_60s)
+    print(f"issue 10 case 3: a 255-detection false header before each real frame (60 s, "
+          f"{sent[0]} sent): real frames kept {d['frames']} of {sent[0]}, assembler "
+          f"{d['assembler']}, mean track error "
+          f"{tracking_metrics(rig.sim_record(), rec)['error_m_mean']:.1f} m, plans == clean")
+
+
+@pytest.mark.scenario
+def test_false_headers_leave_no_memory_behind_in_the_daemon():
+    """Before: 38k false headers grew memory by 2.4 MB that never came back (about 63 B each:
+    the daemon's map of header times by seq, emptied only by frames that completed). Here a
+    tenth of them (the gate costs ~0.7 ms a header under tracemalloc), copies of a real header
+    claiming 255 detections, through the daemon mid-mission: traced memory after them,
+    collected, within 50 kB (the old map: ~240 kB), and real frames complete after them."""
+    import gc
+    import tracemalloc
+
+    n, out, last = 3_800, {}, []
+    with LoopbackSitl(_cfg(16.0), 0, speedup=SPEEDUP) as rig:
+        rig.boot_sim(16.0)
+        send, d = rig.sim._send_camera, rig.daemon
+
+        def flood(msgs):
+            if not out and last and rig.sim.world.t_s >= 8.0:
+                m, parse = last[0], fovtrack.MAVLink(None).parse_char
+                fakes = [parse(_pack(fovtrack.MAVLink_detection_frame_message(
+                    m.time_usec, 10_000 + k, 255, m.fp_north, m.fp_east, m.cam_north, m.cam_east,
+                    m.cam_height, m.roll, m.pitch, m.yaw))) for k in range(n)]
+                out["frames"] = d.frames.assembler.completed
+                gc.collect()
+                tracemalloc.start()
+                try:
+                    base = tracemalloc.get_traced_memory()[0]
+                    for f in fakes:
+                        d._handle(f)
+                    gc.collect()
+                    out["grown_b"] = tracemalloc.get_traced_memory()[0] - base
+                finally:
+                    tracemalloc.stop()
+            last[:] = [m for m in msgs if m.get_type() == "DETECTION_FRAME"] or last
+            send(msgs)
+
+        rig.sim._send_camera = flood
+        rig.sim.run()
+    a = rig.daemon_record()["summary"]["assembler"]
+    assert out["grown_b"] < 50_000 and a["dropped_incomplete"] >= n - 4
+    assert a["completed"] >= out["frames"] + 3                 # real frames go on after them
+    print(f"issue 10 case 3: {n} false 255-detection headers into the daemon at 8 s (16 s): "
+          f"traced memory growth {out['grown_b']} B after collection, dropped incomplete "
+          f"{a['dropped_incomplete']}, real frames completed {out['frames']} before, "
+          f"{a['completed']} by the end")

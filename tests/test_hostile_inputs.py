@@ -46,6 +46,7 @@ def test_a_file_that_is_not_utf8_is_one_line_naming_file_and_line(tmp_path, kind
     with pytest.raises(error) as exc:
         load(path)
     assert str(exc.value) == f"{path}: not UTF-8 text (byte 0xe9 on line 3)"
+    print(f"issue 10 case 5: a non-UTF-8 {kind} file -> {error.__name__}: {exc.value}")
 
 
 DUPLICATES = {      # kind: (text, the second key's line, the key, the first one's line)
@@ -68,6 +69,7 @@ def test_a_key_given_twice_is_refused_with_its_line(tmp_path, kind):
     with pytest.raises(error) as exc:
         load(path)
     assert str(exc.value) == f"{path}: line {line}: key {key!r} given twice (first on line {first})"
+    print(f"issue 10 case 7: a {kind} file with {key!r} twice -> {error.__name__}: {exc.value}")
 
 
 def test_nested_duplicates_and_merge_keys(tmp_path):
@@ -100,6 +102,8 @@ def test_yaml_commands_refuse_bad_files_with_one_line_and_exit_2(tmp_path, capsy
                             "--quiet"]) == EXIT_BAD_INPUT
     assert _one_line(capsys.readouterr().err) == \
         f"guidance: {bad}: not UTF-8 text (byte 0xe9 on line 3)"
+    print(f"issue 10 case 5: a non-UTF-8 file to guidance mission --config, guidance "
+          f"experiment, the daemon's --cue: exit {EXIT_BAD_INPUT} and one line each, no database")
 
 
 # ---- command lines: bounded numbers, connection strings, output paths before the work -------
@@ -197,6 +201,8 @@ def test_bad_command_line_is_one_line_before_any_work(tmp_path, prog, argv, tail
         _parsers()[prog]().parse_args(argv)
     msg = str(exc.value)
     assert "\n" not in msg and tail.format(**paths) in msg, msg
+    print(f"issue 10 case {4 if 'number' in msg or 'integer' in msg else 5}: {prog} "
+          f"{' '.join(argv)} -> one-line usage error at parse time: {msg}")
 
 
 @pytest.mark.parametrize("prog,argv", [
@@ -227,6 +233,8 @@ def test_bad_urls_exit_2_with_one_line(capsys):
     assert "with a port 1..65535" in _one_line(capsys.readouterr().err)
     assert daemon_cli.main(["--mavlink", "", "--quiet"]) == EXIT_BAD_INPUT
     assert "must be a MAVLink connection string" in _one_line(capsys.readouterr().err)
+    print(f"issue 10 case 5: sim-vehicle --mavlink udpout:127.0.0.1:70000 and the daemon's "
+          f"--mavlink '': exit {EXIT_BAD_INPUT}, one line each, no traceback")
 
 
 def test_runs_in_a_sweep_file_are_bounded(tmp_path):
@@ -236,6 +244,7 @@ def test_runs_in_a_sweep_file_are_bounded(tmp_path):
         load_sweep(path)
     assert str(exc.value) == (f"{path}: runs: must be an integer >= 1 and <= 1000000, got "
                               f"1000000000000")
+    print(f"issue 10 case 4: runs: 1000000000000 in a sweep file -> {exc.value}")
 
 
 # ---- sweeps: bounded work lists and the two-Ctrl-C rule -------------------------------------
@@ -286,6 +295,8 @@ def test_the_missing_runs_of_a_million_run_sweep_are_not_listed_at_once(tmp_path
     assert n == 2 * MAX_RUNS - 1
     assert first == [(0, 0), (1, 0), (1, 1), (0, 2)]            # seed-major, seed 1 of 0 done
     assert peak < 1_000_000                                      # a list of them is ~190 MB
+    print(f"issue 10 case 4: {n:,} missing runs (--runs at its bound, {MAX_RUNS:,}): peak "
+          f"traced memory {peak / 1e3:.1f} kB taking the first 4 (a list: ~190 MB)")
 
 
 def test_stop_request_counts_sigint_and_puts_the_handler_back():
@@ -361,6 +372,9 @@ def test_first_ctrl_c_finishes_the_runs_in_flight_keeps_every_row_and_starts_non
         assert out.runs_done == out.runs_total == 5
         again = run_sweep(sweep, store, 3, _HeldExecutor(), run_fn=_row)
         assert again.runs_done == 1 and again.runs_total == 6 and not again.interrupted
+        print(f"issue 10 case 4: first Ctrl-C while a finished run is taken: runs kept "
+              f"{out.runs_done} of {out.runs_total} finished, runs started after it "
+              f"{ex.submits_after_press}; the resumed sweep ran the {again.runs_done} left")
 
 
 def _slow_row(config_dict, seed):
@@ -425,6 +439,9 @@ def test_second_ctrl_c_stops_now_and_its_workers_with_them(tmp_path, monkeypatch
             time.sleep(0.05)
         else:
             pytest.fail("the worker still runs after the second Ctrl-C")
+        print(f"issue 10 case 4: second Ctrl-C during a 30 s run: sweep stopped "
+              f"{stopped - pressed['t']:.2f} s after it, {out.runs_done} finished rows kept, "
+              f"worker {pressed['worker']} gone")
 
 
 def test_a_yaml_file_too_big_to_be_a_configuration_is_refused_unread(tmp_path, monkeypatch):

@@ -144,6 +144,9 @@ def test_sim_vehicle_refuses_on_its_out_link_what_was_signed_for_its_first(closi
     daemon.send(set_mode_guided(), port1)
     poll_until(sim._poll_all, lambda: commands() == n + 2)
     assert first.signing.link_id != out.signing.link_id
+    print(f"issue 10 case 6: {n} signed commands captured on link 1, replayed into --out: "
+          f"accepted {commands() - n - 2} of {n}, refused as bad signature "
+          f"{out.counters.bad_signature}; the real peers after: 2 of 2 accepted")
 
 
 def test_one_session_one_stream_table_and_one_outgoing_clock(closing):
@@ -220,6 +223,9 @@ def test_daemon_link_answers_the_vehicle_alone(closing):
                                            codec.MAV_AUTOPILOT_INVALID, 0, 0))
     assert len(vehicle.datagrams()) == 5
     assert _answered(junk) == 0
+    print(f"issue 10 case 6: daemon link (reply_to=vehicle), 60 junk senders and the vehicle: "
+          f"addresses answered {len(daemon.answered)} (the vehicle), junk senders answered "
+          f"{_answered(junk)} of {len(junk)}")
 
 
 def test_listening_link_answers_no_junk_sender(closing):
@@ -236,6 +242,9 @@ def test_listening_link_answers_no_junk_sender(closing):
     assert sorted(link.answered) == sorted((LOCALHOST, s.port) for s in heard)
     assert _answered([s for s in junk if s not in heard]) == 0
     assert _answered(heard) == len(heard)
+    print(f"issue 10 case 6: listening link (reply_to=senders), 40 junk senders: answered "
+          f"{len(link.answered)} (the {len(heard)} valid frames of our system's GCS), others "
+          f"answered {_answered([s for s in junk if s not in heard])} of {len(junk) - len(heard)}")
 
 
 def test_signed_link_is_not_made_to_answer_by_unsigned_frames_it_lets_through(closing):

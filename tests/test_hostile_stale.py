@@ -184,6 +184,12 @@ def test_a_ground_station_on_out_stopping_streams_leaves_the_daemon_alone():
     assert daemon["summary"]["freshness"]["went_stale"] == dict.fromkeys(
         ("local_position", "global_position", "attitude", "airspeed", "camera", "position"), 0)
     assert daemon["summary"]["deadline_misses"] == 0
+    print(f"issue 10 case 1: GCS on --out stops {LOCAL}+{ATT} at 20 s of 80 s: "
+          f"{len(daemon['plans'])} plans, max UAV-state error "
+          f"{max(e for _, e, _ in _errors(sim, daemon)):.3f} m / "
+          f"{max(h for _, _, h in _errors(sim, daemon)):.3f} deg, inputs gone stale "
+          f"{sum(daemon['summary']['freshness']['went_stale'].values())}, late plans "
+          f"{daemon['summary']['deadline_misses']}, plans == the no-GCS run's")
 
 
 @pytest.mark.scenario
@@ -226,6 +232,11 @@ def test_stale_local_position_and_attitude_on_the_daemons_own_link():
     assert text.count("ATTITUDE is") == 1 and text.count("tracks are predicted") == 1
     assert text.count("camera frame again") == 1 and "stopped commanding" not in text
     assert sim["summary"]["loiter_entries"] == 0                     # commanded throughout
+    print(f"issue 10 case 1: {LOCAL}+{ATT} stopped on the daemon's own link at 20 s, camera "
+          f"cut 20-30 s (60 s): {len(errors)} plans, max UAV-state error "
+          f"{max(e for _, e, _ in errors):.3f} m / {max(h for _, _, h in errors):.3f} deg, "
+          f"went stale {f['went_stale']}, position from {daemon['summary']['position_source']}, "
+          f"late plans {daemon['summary']['deadline_misses']}")
 
 
 @pytest.mark.scenario
@@ -265,3 +276,7 @@ def test_no_fresh_position_stops_commanding_until_a_plan_from_a_fresh_one():
     assert events == ["position stale", "position fresh"]
     assert sim["summary"]["loiter_entries"] == 1
     assert rig.text("guidance").count("no fresh position") == 1
+    print(f"issue 10 case 1: every position stream off 20-32 s (52 s): setpoints taken while "
+          f"stale {got(21.3, 32.0)}, plans at {plans} s, skipped plans {s['skipped_plans']}, max "
+          f"UAV-state error {max(e for _, e, _ in _errors(sim, daemon)):.3f} m, sim loiter "
+          f"entries {sim['summary']['loiter_entries']}")

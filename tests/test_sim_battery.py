@@ -165,6 +165,9 @@ def test_levels_said_once_each_at_their_charge(flown):
     assert states[0] == codec.MAV_BATTERY_CHARGE_STATE_OK
     assert states[-1] == codec.MAV_BATTERY_CHARGE_STATE_CRITICAL
     assert sorted(set(states)) == [1, 2, 3] and states == sorted(states)     # only down
+    print("issue 10 case 7: battery, low 99.5 % / critical 99 % (40 s): "
+          + "; ".join(f"{t:.1f} s {x!r}" for t, _, x in texts)
+          + f"; BATTERY_STATUS charge_state {states[0]} -> {states[-1]}")
 
 
 def test_critical_sends_the_vehicle_home_in_rtl(flown):
@@ -177,6 +180,8 @@ def test_critical_sends_the_vehicle_home_in_rtl(flown):
     n = ap.targets_ignored + ap.targets_accepted
     assert ap.mode == RTL and ap.last_target_s <= t_rtl           # none taken after it
     assert ap.targets_ignored / n == pytest.approx((40.0 - t_rtl) / 40.0, abs=0.03)
+    print(f"issue 10 case 7: battery critical: mode RTL at {t_rtl:.1f} s, HEARTBEAT "
+          f"custom_mode {modes[-1][1]} after, targets ignored {ap.targets_ignored} of {n}")
 
 
 def test_sys_status_says_what_is_there_and_no_fence_breach(flown):
@@ -197,3 +202,8 @@ def test_sys_status_says_what_is_there_and_no_fence_breach(flown):
     assert ok and low
     assert all(m.onboard_control_sensors_health & present == present for m in ok)
     assert all(m.onboard_control_sensors_health & present == present & ~BATTERY for m in low)
+    print(f"issue 10 case 7: SYS_STATUS present 0x{present:x}, health when full "
+          f"0x{ok[0].onboard_control_sensors_health:x}, when low "
+          f"0x{low[-1].onboard_control_sensors_health:x}, fence present/enabled 0, fence "
+          f"health {int(all(m.onboard_control_sensors_health & GEOFENCE for m in msgs))}; "
+          f"MAVProxy's fence module says {mavproxy_fence_says(msgs)} over {len(msgs)} SYS_STATUS")

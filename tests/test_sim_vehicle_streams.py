@@ -100,6 +100,9 @@ def test_a_ground_station_stopping_streams_stops_them_on_its_own_link_only():
     assert (daemon[LOCAL], daemon[ATT], daemon[GLOBAL]) == (40, 80, 40)       # 10, 20, 10 Hz
     assert (gcs[LOCAL], gcs[ATT], gcs[GLOBAL]) == (0, 0, 40)
     assert gcs["COMMAND_ACK"] == 2 and daemon["COMMAND_ACK"] == 0
+    print(f"issue 10 case 1: GCS on --out stops {LOCAL}+{ATT}, 4 s: daemon's link got "
+          f"{daemon[LOCAL]}/{daemon[ATT]}/{daemon[GLOBAL]} LOCAL/ATT/GLOBAL (10/20/10 Hz), the "
+          f"GCS's link {gcs[LOCAL]}/{gcs[ATT]}/{gcs[GLOBAL]}")
 
 
 def test_request_data_stream_sets_the_rates_of_its_own_link():
