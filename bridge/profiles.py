@@ -137,7 +137,7 @@ CONTROL_MODE_NAME = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
 # messages once (MAV_CMD_REQUEST_MESSAGE)
 TELEMETRY_RATES_HZ = {"ATTITUDE": 20.0, "GLOBAL_POSITION_INT": 10.0, "LOCAL_POSITION_NED": 10.0,
                       "VFR_HUD": 4.0, "SYS_STATUS": 1.0, "BATTERY_STATUS": 2.0,
-                      "SYSTEM_TIME": 1.0}
+                      "SYSTEM_TIME": 1.0, "WIND": 1.0}
 ONE_SHOT = ("GPS_GLOBAL_ORIGIN", "HOME_POSITION")
 
 

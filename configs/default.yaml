@@ -64,6 +64,9 @@ planner:
   pvis_per_ring: 8              # SPEC
   seed: 0                       # ours: seeds the NBO optimiser's differential evolution (its
                                 #   draws are made once per planner: same belief, same plan)
+  wind_aware: true              # ours: the plan drifts with the wind (in process the world's
+                                #   steady wind; in the daemon the vehicle's WIND, else its
+                                #   estimate); false: the paper's still-air plan in any wind
 
 sim:
   physics_dt_s: 2.0             # ours: the in-process world's step (guidance mission,

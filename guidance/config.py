@@ -166,6 +166,9 @@ class PlannerConfig(_Section):
     pvis_rings: int = _f(4, lo=1, hi=16)
     pvis_per_ring: int = _f(8, lo=3, hi=64)
     seed: int = _f(0, lo=0, hi=2**63 - 1)
+    # the plan drifts with the wind the planner is given (the world's steady wind in process,
+    # the vehicle's WIND in the daemon); false: the paper's still-air plan in any wind
+    wind_aware: bool = _f(True, added=True)
 
     def _check_rules(self) -> None:
         ratio = self.replan_period_s / self.step_s
@@ -332,6 +335,9 @@ def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
     elif tp is str:
         if not isinstance(value, str):
             raise ConfigError(f"{path}: must be a string, got {value!r}")
+    elif tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: must be true or false, got {value!r}")
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         raise ConfigError(f"{path}: must be one of {', '.join(choices)}, got {value!r}")

@@ -196,18 +196,21 @@ class GuidanceController:
         return p
 
     def make_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None,
-                  turn_factor: float = 1.0) -> PlanStamp:
+                  turn_factor: float = 1.0, wind_ne_m_s=None) -> PlanStamp:
         """Plan at instant ``t_s`` from the UAV state (4,) = (north_m, east_m, speed_m_s,
-        heading_rad) at that instant, with the camera at the measured ``height_m`` (None: the
-        configured altitude) and the airframe's turn factor; warm-started from the previous
-        plan advanced to now."""
+        heading_rad) at that instant (airspeed, air heading), with the camera at the measured
+        ``height_m`` (None: the configured altitude), the airframe's turn factor and the wind
+        (2,) to drift in (None, or ``planner.wind_aware`` false: still air); warm-started from
+        the previous plan advanced to now."""
         means, covs = self.tracker.predicted(t_s)
         warm = None
         if self.plan is not None:
             steps = int(round((t_s - self.plan.t_s) / self.step_s))
             warm = shift_plan(self.plan.controls, steps)
         fps = self.frames_per_step(t_s)
-        belief = Belief(np.asarray(uav, float), means, covs)
+        wind = np.zeros(2) if wind_ne_m_s is None or not self.cfg.planner.wind_aware \
+            else np.asarray(wind_ne_m_s, float)
+        belief = Belief(np.asarray(uav, float), means, covs, wind)
         result = self.planner_for(fps, height_m, turn_factor).plan(belief, warm)
         self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
                               belief, warm)

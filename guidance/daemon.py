@@ -11,8 +11,8 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
 - every ``planner.replan_period_s`` (4 s) of vehicle time, once that instant's frame is in (or
   ``frame_wait_s`` has passed), a plan from the vehicle's state at that instant
   (``guidance.vehicle_state``: its own frame, measured airspeed and height above home; a
-  sample older than the instant predicted to it with the model) and the tracks predicted to
-  it; ``guidance.plan_ledger`` records it and how late it was;
+  sample older than the instant predicted to it; wind: ``guidance.wind_estimate``) and the
+  tracks predicted to it; ``guidance.plan_ledger`` records it and how late it was;
 - the freshness rule (``guidance.freshness``, limits ``daemon.*_max_age_s``): with no fresh
   position no plans and no commands, until the first plan made once one is fresh again;
 - SET_ATTITUDE_TARGET at 10 Hz of vehicle time on the plan's grid, and the speed and height
@@ -21,8 +21,7 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   (``guidance.speed_height``). No open-loop throttle ever goes to an autopilot. It commands
   only while the heartbeat shows the control mode (``guidance.handover``: asks with backoff,
   never fights a pilot who leaves it);
-- HEARTBEAT at 1 Hz (vehicle time while telemetry flows, wall time otherwise) as an onboard
-  controller (component 191).
+- HEARTBEAT at 1 Hz (vehicle time while telemetry flows, else wall time), component 191.
 
 Vehicle time only (``guidance.vehicle_time``): the stamps of the vehicle's autopilot
 (``settings.target_component``; other components' messages, camera ones aside, are ignored and
@@ -377,19 +376,20 @@ class Daemon:
         sample = self.vehicle.sample_at(t_p)
         if sample is None:
             return
-        uav = sample.as_array()
+        uav, wind = self.vehicle.plan_input(sample, t_p, self.cfg.planner.wind_aware)
         k = self.turn.factor_at(ctl.plan, t_p, sample.course_rad, self.handover.commanding)
         if t_p - sample.t_s > 1e-6:                      # predict the gap with the model
             accel, bank = ctl.control_at(sample.t_s) or (0.0, 0.0)
-            u = self.cfg.uav
+            u, w = self.cfg.uav, (0.0, 0.0) if wind is None else wind
             uav = np.array(uav_step(*uav, accel, bank, t_p - sample.t_s, u.min_speed_m_s,
-                                    u.max_speed_m_s, 0.0, 0.0, k))
+                                    u.max_speed_m_s, w[0], w[1], k))
         if ctl.wait_for(t_p):
             self.counters.plans_without_frame += 1
         height = self.vehicle.height_m(t_p)
         w0 = self.wall()
         plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
-                             and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k)
+                             and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k,
+                             wind_ne_m_s=wind)
         w1 = self.wall()
         self._send_command(self.schedule.after_plan(t_p, self.time.now(w1)))
         self.ledger.add({"t_s": t_p, "ms": (w1 - w0) * 1e3,

@@ -91,7 +91,8 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
                 hist["means"].append(means.copy())
         if t >= ctl.next_plan_s - TIME_EPS_S:
             t0 = time.perf_counter()
-            plan = ctl.make_plan(t, world.uav.as_array())
+            plan = ctl.make_plan(t, world.uav.as_array(),        # the steady wind, known
+                                 wind_ne_m_s=world.air.mean_ne_m_s)
             plan_s.append(time.perf_counter() - t0)
             for obs in observers:
                 obs(plan)

@@ -35,12 +35,13 @@ import numpy as np
 
 from bridge.fields import GeoOrigin
 from guidance.freshness import Change, Freshness, MaxAges
+from guidance.wind_estimate import WindEstimate
 
 LOCAL_GRACE_S = 3.0          # vehicle seconds of GLOBAL_POSITION_INT before giving up on local
 FRESH_S = 1.0                # a height or climb older than this is not used
 HISTORY = 32                 # position samples kept per source (3 s at 10 Hz)
 FEEDS = ("LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "GPS_GLOBAL_ORIGIN",
-         "HOME_POSITION", "BATTERY_STATUS")                 # the messages ``feed`` takes
+         "HOME_POSITION", "BATTERY_STATUS", "WIND")         # the messages ``feed`` takes
 SOURCE_INPUT = {"local": "local_position", "global": "global_position"}
 WIRE_NAME = {"local_position": "LOCAL_POSITION_NED", "global_position": "GLOBAL_POSITION_INT",
              "attitude": "ATTITUDE", "airspeed": "VFR_HUD", "camera": "camera frame"}
@@ -65,6 +66,7 @@ class UavSample:
     east_m: float
     speed_m_s: float
     course_rad: float
+    ground_ne_m_s: tuple[float, float] = (0.0, 0.0)     # the velocity over the ground
 
     def as_array(self) -> np.ndarray:
         """(4,) = (north_m, east_m, speed_m_s, heading_rad), the planner's UAV state."""
@@ -91,6 +93,8 @@ class VehicleState:
         self._height: tuple[float, float] | None = None       # (t_s, m above home)
         self._climb: tuple[float, float] | None = None
         self._roll: tuple[float, float] | None = None
+        self._yaw: tuple[float, float] | None = None
+        self.wind = WindEstimate()                        # WIND, else the wind triangle
         self._ground_said = False
         self.energy_wh: float | None = None               # the battery's own count, if any
         self.power_w: float | None = None                 # its voltage x current, if given
@@ -101,13 +105,16 @@ class VehicleState:
             h.clear()
         self.source, self._had_source = None, False
         self.freshness.clear()
-        self._airspeed = self._height = self._climb = self._roll = None
+        self._airspeed = self._height = self._climb = self._roll = self._yaw = None
 
     # ---- feeding ------------------------------------------------------------------------
     def feed(self, mtype: str, value, t_s: float | None) -> None:
         """A decoded message of one of ``FEEDS`` at timeline time ``t_s`` (its own stamp, or
         the newest one for a message without; an unstamped VFR_HUD before any is dropped)."""
-        if mtype in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION", "BATTERY_STATUS"):
+        if mtype == "WIND":
+            if t_s is not None:
+                self.wind.on_wind_message(t_s, value.from_deg, value.speed_m_s)
+        elif mtype in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION", "BATTERY_STATUS"):
             {"GPS_GLOBAL_ORIGIN": self.on_origin, "HOME_POSITION": self.on_home,
              "BATTERY_STATUS": self.on_battery}[mtype](value)
         elif t_s is not None:
@@ -144,6 +151,7 @@ class VehicleState:
 
     def on_attitude(self, t_s: float, att) -> None:
         self._roll = (t_s, att.roll_rad)
+        self._yaw = (t_s, att.yaw_rad)
         self.freshness.heard("attitude", t_s)
 
     def take_frame(self, t_s: float, now_s: float) -> bool:
@@ -185,8 +193,12 @@ class VehicleState:
         speed = math.hypot(vn_m_s, ve_m_s)
         if self._airspeed is not None and t_s - self._airspeed[0] <= self.max_ages.airspeed_s:
             speed = self._airspeed[1]
-        self._history[source].append(UavSample(t_s, north_m, east_m, speed, course))
+        self._history[source].append(UavSample(t_s, north_m, east_m, speed, course,
+                                               (vn_m_s, ve_m_s)))
         self.freshness.heard(SOURCE_INPUT[source], t_s)
+        if source == (self.source or source):
+            self.wind.add(t_s, (vn_m_s, ve_m_s), self.airspeed_m_s(t_s),
+                          self._fresh(self._yaw, t_s, self.max_ages.attitude_s))
 
     # ---- the freshness rule -------------------------------------------------------------
     @property
@@ -299,12 +311,28 @@ class VehicleState:
                                         "speed loop runs on the ground speed"))
         return s.speed_m_s
 
+    def plan_input(self, sample: UavSample, t_s: float, wind_aware: bool):
+        """(uav (4,), wind (2,) or None) to plan from at ``t_s``: the sample's state, and with
+        ``wind_aware`` and a wind known (``WindEstimate``) the air heading of its ground
+        velocity less the wind, ``atan2(v_e - w_e, v_n - w_n)``, and that wind."""
+        uav = sample.as_array()
+        wind = self.wind.wind_ne_m_s(t_s)[0] if wind_aware else None
+        if wind is not None:
+            air_n, air_e = sample.ground_ne_m_s[0] - wind[0], sample.ground_ne_m_s[1] - wind[1]
+            uav[3] = math.atan2(air_e, air_n)
+        return uav, wind
+
     def flight_row(self, t_s: float, **commanded) -> dict:
         """The record's flight sample at ``t_s``: what the daemon ``commanded`` then (its
-        keywords, first) and what the vehicle measured."""
+        keywords, first) and what the vehicle measured, with the wind it gave (or the
+        estimate) and the estimate's own value."""
+        wind, source = self.wind.wind_ne_m_s(t_s)
+        est = self.wind.estimate()
         return {"t_s": t_s, **commanded, "roll_rad": self.roll_rad(t_s),
                 "airspeed_m_s": self.airspeed_m_s(t_s), "height_m": self.height_m(t_s),
-                "energy_wh": self.energy_wh, "power_w": self.power_w}
+                "energy_wh": self.energy_wh, "power_w": self.power_w,
+                "wind_ne_m_s": None if wind is None else wind.tolist(), "wind_source": source,
+                "wind_estimate_ne_m_s": None if est is None else est.tolist()}
 
     def climb_m_s(self, t_s: float) -> float | None:
         return self._fresh(self._climb, t_s)

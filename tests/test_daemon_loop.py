@@ -189,7 +189,8 @@ def test_ardupilot_asks_for_guided_and_never_fights_the_pilot():
     rates = link.commands(codec.MAV_CMD_SET_MESSAGE_INTERVAL)
     assert sorted(int(r.param1) for r in rates) == sorted(
         codec.MSG_ID[n] for n in ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED",
-                                  "VFR_HUD", "SYS_STATUS", "BATTERY_STATUS", "SYSTEM_TIME"))
+                                  "VFR_HUD", "SYS_STATUS", "BATTERY_STATUS", "SYSTEM_TIME",
+                                  "WIND"))                 # issue 11: the vehicle's wind
     assert {r.param2 for r in rates if r.param1 == codec.MSG_ID["ATTITUDE"]} == {50_000.0}
     asked = {int(r.param1) for r in link.commands(codec.MAV_CMD_REQUEST_MESSAGE)}
     assert asked == {codec.MSG_ID["GPS_GLOBAL_ORIGIN"], codec.MSG_ID["HOME_POSITION"]}

@@ -48,7 +48,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
                 "guidance.plan_ledger", "guidance.daemon_record", "guidance.frame_intake",
                 "guidance.vehicle_time", "guidance.mission_start", "guidance.calibrate",
-                "guidance.turn_fit"),
+                "guidance.turn_fit", "guidance.wind_estimate"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",

@@ -34,6 +34,12 @@ Speed, for the three steering laws: the minimum speed (the most frugal, Table I)
 the aim point is more than ``FAR_FOOTPRINTS`` footprint widths away, where they accelerate to
 the maximum speed to close the distance. Bank: the deadbeat turn that reaches the desired
 heading in one step (``phi = atan(V dpsi / (g T))``), clipped to the bank limit.
+
+In wind (``Belief.wind_ne_m_s``, where ``planner.wind_aware`` gives the planner one) the laws
+steer the ground track: the air heading that makes the ground velocity point along the
+wanted direction ``g`` is that of ``a = u + s g`` with ``|a| = V`` and ``u = v_c - w`` (the
+aim's own velocity less the wind), ``s = -g.u + sqrt((g.u)^2 - |u|^2 + V^2)`` (the vector
+field's formula, the wind taken like a moving centre); the roll-out drifts with the wind.
 """
 
 from __future__ import annotations
@@ -78,10 +84,12 @@ class _Law:
         self.alt_m = float(model.prm[K.I_ALT])
         self.capture_m = float(model.footprint_half_m[0])        # along-track half, level
         self.far_m = FAR_FOOTPRINTS * 2.0 * float(model.footprint_half_m[1])
+        self.wind = (0.0, 0.0)                      # the belief's, set by each plan
 
     def plan(self, belief: Belief, warm_start: np.ndarray | None = None) -> PlanResult:
         m = self.model
         n, e, v, hd = (float(x) for x in belief.uav)
+        self.wind = (float(belief.wind_ne_m_s[0]), float(belief.wind_ne_m_s[1]))
         controls = np.empty((m.horizon, 2))
         for k in range(m.horizon):
             t_s = k * m.step_s
@@ -90,7 +98,7 @@ class _Law:
             bank = min(m.max_bank, max(-m.max_bank, bank))
             controls[k] = accel, bank
             n, e, v, hd = uav_step(n, e, v, hd, accel, bank, m.step_s, self.min_v, self.max_v,
-                                   0.0, 0.0, m.turn_factor)
+                                   self.wind[0], self.wind[1], m.turn_factor)
         problem = m.problem(belief)
         cost, traj, traces = problem.rollout(controls)
         return PlanResult(True, cost, controls, traj, traces, problem.n_evals, self.name)
@@ -102,8 +110,8 @@ class _Law:
     def ahead(self, n, e, v, hd) -> tuple[float, float]:
         """Where the current step ends: the heading decided now first acts from there
         (explicit Euler, old heading on the right: p' = p + V T (cos theta, sin theta))."""
-        t = self.model.step_s
-        return n + v * t * math.cos(hd), e + v * t * math.sin(hd)
+        t, (wn, we) = self.model.step_s, self.wind
+        return n + v * t * math.cos(hd) + wn * t, e + v * t * math.sin(hd) + we * t
 
     def steer(self, heading_rad: float, desired_rad: float, speed_m_s: float) -> float:
         """Deadbeat bank: heading ``desired`` at the end of the step, tan(phi) = V dpsi/(k g T)."""
@@ -122,7 +130,20 @@ class _Law:
         accel = self.speed_accel(v, dist)
         if dist <= self.capture_m:
             return accel, 0.0                     # over the aim point: wings level
-        return accel, self.steer(hd, math.atan2(aim_e - e1, aim_n - n1), v)
+        if self.wind == (0.0, 0.0):
+            return accel, self.steer(hd, math.atan2(aim_e - e1, aim_n - n1), v)
+        g = ((aim_n - n1) / dist, (aim_e - e1) / dist)
+        return accel, self.steer(hd, air_heading(g, (-self.wind[0], -self.wind[1]), v), v)
+
+
+def air_heading(g_ne: tuple[float, float], u_ne: tuple[float, float], speed_m_s: float) -> float:
+    """The air heading of ``a = u + s g``, ``|a| = V``: the ground velocity ``a + w`` then
+    runs along the unit ``g`` relative to an aim moving at ``v_c`` (``u = v_c - w``);
+    ``s = -g.u + sqrt((g.u)^2 - |u|^2 + V^2)`` (0 under the root when the aim outruns V)."""
+    (gn, ge), (un, ue) = g_ne, u_ne
+    gu = gn * un + ge * ue
+    s = -gu + math.sqrt(max(0.0, gu * gu - (un * un + ue * ue) + speed_m_s**2))
+    return math.atan2(ue + s * ge, un + s * gn)
 
 
 def _centroid(belief: Belief, t_s: float) -> tuple[float, float, float, float]:
@@ -192,10 +213,8 @@ class VectorFieldOrbitPlanner(_Law):
         """Ground heading of the field at (n, e) at time ``t_s``, the centre's motion added:
         ground velocity = v_c + s g with |.| = V, s = -g.v_c + sqrt((g.v_c)^2 - |v_c|^2 + V^2)."""
         cn, ce, vn, ve = _centroid(belief, t_s)
-        gn, ge = self.field(n - cn, e - ce)
-        gv = gn * vn + ge * ve
-        s = -gv + math.sqrt(max(0.0, gv * gv - (vn * vn + ve * ve) + speed_m_s**2))
-        return math.atan2(ve + s * ge, vn + s * gn)
+        return air_heading(self.field(n - cn, e - ce), (vn - self.wind[0], ve - self.wind[1]),
+                           speed_m_s)
 
     def control(self, belief, t_s, n, e, v, hd):
         # the heading decided now is flown over the next step, from where this one ends:

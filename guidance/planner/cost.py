@@ -127,11 +127,13 @@ def visible_reach_m(alt_m, max_bank_rad, tan_w, tan_h):
 
 
 @njit(cache=True)
-def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level, fuel_banked,
-               unit_pts, n_outer, reach_m, out_cost, traj_out, trace_out):
+def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
+               fuel_banked, unit_pts, n_outer, reach_m, out_cost, traj_out, trace_out):
     """Cost (n,) of candidate control sequences ``controls (n, H, 2)``.
 
-    uav0 (4,) = (north_m, east_m, speed_m_s, heading_rad) at plan time;
+    uav0 (4,) = (north_m, east_m, speed_m_s, heading_rad) at plan time (the airspeed and the
+    air heading); wind_ne (2,) the wind the UAV drifts in over the horizon (m/s, where the
+    air blows towards; zeros: the paper's still air, an exact zero added);
     nominal_pos (H + 1, n_t, 2) nominal target positions at steps 0..H;
     cov0 (n_t, 4, 4) track covariances at plan time; q_mat (4, 4) process noise over one step;
     prm (N_PRM,) packed scalars (``I_*``); fuel_* Table I arrays;
@@ -167,7 +169,7 @@ def batch_cost(controls, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level
             power_sum += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
                                  prm[I_BANKED_RAD])
             un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, dt, prm[I_MIN_V],
-                                      prm[I_MAX_V], 0.0, 0.0, prm[I_TURN])
+                                      prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
             if c < n_rec:
                 traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
                 traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh

@@ -96,7 +96,7 @@ class NBOPlanner:
         if gens > 0:
             m = self.model
             done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
-                    self._cross[:gens], st.stall_generations, belief.uav,
+                    self._cross[:gens], st.stall_generations, belief.uav, belief.wind_ne_m_s,
                     problem.nominal_pos, problem.cov0, m.q_mat, m.prm, m.fuel.speed_m_s,
                     m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
             problem.n_evals += st.population * done
@@ -132,8 +132,8 @@ class NBOPlanner:
 
 
 @njit(cache=True)
-def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, nominal_pos, cov0, q_mat, prm,
-            fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
+def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_pos, cov0,
+            q_mat, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
     """Differential evolution, current-to-best/1/bin, on normalised controls in [-1, 1].
 
     pop (n, H, 2) and fpop (n,) are improved in place over ``r12.shape[0]`` generations;
@@ -163,7 +163,7 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, nominal_pos, cov0, 
                         x = min(1.0, max(-1.0, x))
                     trial[i, k, j] = x
                     phys[i, k, j] = x * scale[j]
-        K.batch_cost(phys, uav0, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
+        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
                      fuel_banked, unit_pts, n_outer, reach_m, ft, no_traj, no_trace)
         for i in range(n):
             if ft[i] < fpop[i]:
@@ -196,6 +196,7 @@ def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel)
     n, e, v, hd = (float(x) for x in problem.belief.uav)
     lo, hi = float(model.prm[K.I_MIN_V]), float(model.prm[K.I_MAX_V])
     dt, max_bank, turn = model.step_s, model.max_bank, model.turn_factor
+    wind_n, wind_e = (float(w) for w in problem.belief.wind_ne_m_s)
     seq = np.empty((model.horizon, 2))
     for k in range(model.horizon):
         tn, te = problem.nominal_pos[k + 1, target]
@@ -204,7 +205,7 @@ def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel)
         bank = min(max_bank, max(-max_bank, bank))
         seq[k, 0], seq[k, 1] = accel_frac, (bank / max_bank if max_bank > 0 else 0.0)
         n, e, v, hd = uav_step(n, e, v, hd, accel_frac * model.max_accel, bank, dt, lo, hi,
-                               0.0, 0.0, turn)
+                               wind_n, wind_e, turn)
     return seq
 
 

@@ -17,13 +17,16 @@ from guidance.planner import cost as K
 class Belief:
     """What the planner knows at plan time.
 
-    uav (4,) = (north_m, east_m, speed_m_s, heading_rad); track_means (n_t, 4) = [x, y, vx, vy]
-    in local NED; track_covs (n_t, 4, 4).
+    uav (4,) = (north_m, east_m, speed_m_s, heading_rad): the airspeed and the air heading;
+    track_means (n_t, 4) = [x, y, vx, vy] in local NED; track_covs (n_t, 4, 4); wind_ne_m_s
+    (2,) the wind the plan drifts in (where the air blows towards; default zeros, the paper's
+    still air: ``planner.wind_aware`` false plans so in any wind).
     """
 
     uav: np.ndarray
     track_means: np.ndarray
     track_covs: np.ndarray
+    wind_ne_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def __post_init__(self):
         uav = np.asarray(self.uav, dtype=float)
@@ -36,9 +39,13 @@ class Belief:
         if covs.shape != (means.shape[0], 4, 4):
             raise ValueError(f"belief.track_covs: expected shape {(means.shape[0], 4, 4)}, "
                              f"got {covs.shape}")
+        wind = np.asarray(self.wind_ne_m_s, dtype=float)
+        if wind.shape != (2,):
+            raise ValueError(f"belief.wind_ne_m_s: expected shape (2,), got {wind.shape}")
         if not (np.all(np.isfinite(uav)) and np.all(np.isfinite(means))
-                and np.all(np.isfinite(covs))):
+                and np.all(np.isfinite(covs)) and np.all(np.isfinite(wind))):
             raise ValueError("belief: values must be finite")
+        object.__setattr__(self, "wind_ne_m_s", wind)
         object.__setattr__(self, "uav", uav)
         object.__setattr__(self, "track_means", means)
         object.__setattr__(self, "track_covs", covs)
@@ -152,6 +159,7 @@ class Problem:
     def _run(self, controls, out, traj, trace):
         m = self.model
         self.n_evals += controls.shape[0]
-        K.batch_cost(controls, self.belief.uav, self.nominal_pos, self.cov0, m.q_mat, m.prm,
+        K.batch_cost(controls, self.belief.uav, self.belief.wind_ne_m_s, self.nominal_pos,
+                     self.cov0, m.q_mat, m.prm,
                      m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
                      m.reach_m, out, traj, trace)
