@@ -41,6 +41,7 @@ from guidance.models.fuel import FuelTable
 from guidance.sitl_vehicles import SitlVehicle
 from guidance.sitl_vehicles.arduplane import ArduPlaneSitl
 from guidance.sitl_vehicles.px4 import Px4Sitl
+from sim_vehicle.world import AirMass
 
 VEHICLES = ("sim", "arduplane", "px4")
 PROFILE = {"arduplane": "ardupilot", "px4": "px4"}
@@ -105,16 +106,30 @@ def _wait_for(done: Callable[[], bool], proc: subprocess.Popen, name: str, log_p
 
 
 def make_vehicle(name: str, path: str | Path, workdir: Path, instance: int,
-                 speedup: float) -> SitlVehicle:
+                 speedup: float, wind_params: dict | None = None) -> SitlVehicle:
     """The launcher for ``name`` from the user's path: the ``arduplane`` binary (its
-    ``plane.parm`` beside it), or PX4's directory (``bin/px4`` and ``etc/``)."""
+    ``plane.parm`` beside it), or PX4's directory (``bin/px4`` and ``etc/``); ArduPlane's
+    simulated wind from ``wind_params`` (``arduplane_wind``)."""
     if name == "arduplane":
         binary = Path(path)
         return ArduPlaneSitl(binary, binary.parent / "plane.parm", workdir, instance,
-                             speedup=speedup)
+                             speedup=speedup, params=wind_params)
     if name == "px4":
         return Px4Sitl(path, workdir, instance, speed_factor=speedup, params=PX4_PARAMS)
     raise ValueError(f"vehicle must be arduplane or px4, got {name!r}")
+
+
+def arduplane_wind(cfg: Config, seed: int) -> dict:
+    """ArduPlane SITL's wind for the scenario's: ``SIM_WIND_SPD`` (m/s), ``SIM_WIND_DIR``
+    (deg, where it comes from: the run's own direction, drawn per seed as the bundled world
+    draws it for ``random``) and ``SIM_WIND_TURB`` (its turbulence, m/s: the gust's sigma);
+    none in still air."""
+    sc = cfg.scenario
+    if not sc.wind_on:
+        return {}
+    return {"SIM_WIND_SPD": sc.wind_speed_m_s,
+            "SIM_WIND_DIR": round(AirMass(sc, seed).from_deg, 3),
+            "SIM_WIND_TURB": sc.gust_sigma_m_s}
 
 
 def check_path(name: str, path: str | Path, workdir: Path) -> None:
@@ -139,7 +154,7 @@ class AutopilotRun:
         self.report = Path(report)
         self.speedup = speedup or DEFAULT_AUTOPILOT_SPEEDUP
         self.vehicle = make_vehicle(vehicle, path, self.report / "autopilot", instance,
-                                    self.speedup)
+                                    self.speedup, wind_params=arduplane_wind(cfg, seed))
         self.report.mkdir(parents=True, exist_ok=True)
         self._python = python_cmd
         self._env = child_env()

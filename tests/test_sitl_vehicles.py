@@ -19,9 +19,13 @@ import pytest
 from bridge.codec import MSG_ID, encode_heartbeat, encode_set_message_interval
 from bridge.dialect import fovtrack as mavlink
 from bridge.link import Link, free_udp_port
+from guidance.config import with_overrides
+from guidance.sitl import default_config
+from guidance.sitl_autopilot import arduplane_wind
 from guidance.sitl_vehicles import SitlBinaryMissing, VehicleTimeout, px4
 from guidance.sitl_vehicles import arduplane as ap
 from guidance.sitl_vehicles.gcs import GcsSession, decode_bytewise
+from sim_vehicle.vehicle import SimWorld
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 ARDUPLANE_BINARY = SHARED / "ardupilot" / "arduplane"
@@ -53,6 +57,24 @@ def test_arduplane_urls_and_command(tmp_path):
     assert cmd[cmd.index("-I") + 1] == "2" and "-w" in cmd
     assert cmd[cmd.index("--speedup") + 1] == "10"
     assert cmd[cmd.index("--defaults") + 1].startswith(str(ARDUPLANE_PARM.resolve()) + ",")
+
+
+@pytest.mark.unit
+def test_arduplane_flies_in_the_scenario_s_wind(tmp_path):
+    """SIM_WIND_SPD / SIM_WIND_DIR / SIM_WIND_TURB at boot: the scenario's wind, its
+    direction the one the bundled world draws for the same seed; none in still air."""
+    windy = with_overrides(default_config(), {"scenario.wind_speed_m_s": 8.0,
+                                              "scenario.wind_from_deg": "random",
+                                              "scenario.gust_sigma_m_s": 1.5})
+    params = arduplane_wind(windy, 4)
+    assert params["SIM_WIND_SPD"] == 8.0 and params["SIM_WIND_TURB"] == 1.5
+    assert params["SIM_WIND_DIR"] == pytest.approx(SimWorld(windy, 4).air.from_deg, abs=1e-3)
+    assert arduplane_wind(default_config(), 4) == {}
+    plane = ap.ArduPlaneSitl(ARDUPLANE_BINARY, ARDUPLANE_PARM, tmp_path, instance=2,
+                             params=params)
+    plane._prepare()
+    lines = (tmp_path / "fovtrack.parm").read_text().splitlines()
+    assert "SIM_WIND_SPD 8.0" in lines and "FLTMODE_CH 0" in lines
 
 
 @pytest.mark.unit

@@ -75,8 +75,10 @@ class ArduPlaneSitl(SitlVehicle):
     name = "arduplane"
 
     def __init__(self, binary: Path | str, defaults_parm: Path | str, workdir: Path | str,
-                 instance: int, speedup: float = 10, home: str = DEFAULT_HOME):
+                 instance: int, speedup: float = 10, home: str = DEFAULT_HOME,
+                 params: dict | None = None):
         super().__init__(workdir, instance)
+        self.params = dict(params or {})          # set at boot, after BOOT_PARAMS
         if not 0.1 <= speedup <= 100:
             raise ValueError(f"speedup must be 0.1..100, got {speedup}")
         if len(home.split(",")) != 4:
@@ -98,7 +100,7 @@ class ArduPlaneSitl(SitlVehicle):
     # ---- process ------------------------------------------------------------------------
     def _prepare(self) -> None:
         super()._prepare()
-        lines = [f"{k} {v}" for k, v in BOOT_PARAMS.items()]
+        lines = [f"{k} {v}" for k, v in {**BOOT_PARAMS, **self.params}.items()]
         (self.workdir / "fovtrack.parm").write_text("\n".join(lines) + "\n")
 
     def _command(self) -> list[str]:
