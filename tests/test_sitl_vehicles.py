@@ -255,7 +255,7 @@ def pose_links_then_rtl(vehicle, sysid: int) -> None:
     assert vehicle.mode_name() == "RTL"
 
 
-@pytest.mark.scenario
+@pytest.mark.autopilot                 # a real autopilot's process: with the others
 def test_arduplane_takeoff_loiter_rtl(tmp_path):
     wall0 = time.monotonic()
     plane = ap.ArduPlaneSitl(ARDUPLANE_BINARY, ARDUPLANE_PARM, tmp_path / "arduplane",
@@ -276,7 +276,7 @@ def test_arduplane_takeoff_loiter_rtl(tmp_path):
     assert time.monotonic() - wall0 < WALL_BUDGET_S
 
 
-@pytest.mark.scenario
+@pytest.mark.autopilot                 # a real autopilot's process: with the others
 def test_px4_takeoff_loiter_rtl(tmp_path):
     wall0 = time.monotonic()
     vehicle = px4.Px4Sitl(PX4_DIR, tmp_path / "px4", instance=TEST_INSTANCE, speed_factor=10)
