@@ -256,9 +256,11 @@ class VehicleState:
                 f"planning in the vehicle's local frame from now on")
         if new == "global":
             o, what = self._origin_for_global()
-            why = (f"LOCAL_POSITION_NED is {t_s - f.last_s('local_position'):.1f} s old "
-                   f"(limit {lim:g} s of vehicle time)" if self._local_seen
-                   else "no LOCAL_POSITION_NED from the vehicle")
+            last = f.last_s("local_position")           # None: not heard since a reboot
+            why = ("no LOCAL_POSITION_NED from the vehicle" if not self._local_seen else
+                   "no LOCAL_POSITION_NED since the reboot" if last is None else
+                   f"LOCAL_POSITION_NED is {t_s - last:.1f} s old (limit {lim:g} s of "
+                   f"vehicle time)")
             return Note.warn(
                 f"t={t_s:.2f} s: {why}: GLOBAL_POSITION_INT about {what} ({o.lat_deg:.6f}, "
                 f"{o.lon_deg:.6f}), which must be the origin of the camera's local frame")

@@ -31,6 +31,11 @@ from dataclasses import dataclass
 from bridge.clock import ClockReading, Silence, VehicleClock, VehicleRate
 
 MAX_AHEAD_S = 2.0            # a stamp further ahead of the newest waits for a second one
+# a stamp up to this far behind the newest is a message overtaken on the link, not a reboot:
+# at 20x a link that stalls for half a second of wall time delivers a burst 10 s old (the
+# soak, tests/test_soak.py, saw a 55 ms stall read as a reboot at 1 s), and no autopilot is
+# back on the air within 10 s of vehicle time of a reboot
+REBOOT_BACK_S = 10.0
 MAX_ROUND_TRIP_S = 5.0       # wall s: a TIMESYNC answer later than this is not ours or useless
 SYNC_KEPT = 8                # TIMESYNC answers the anchor is chosen from
 
@@ -49,7 +54,7 @@ class Stamped:
 
 class VehicleTime:
     def __init__(self, stale_after_s: float):
-        self.clock = VehicleClock(max_ahead_s=MAX_AHEAD_S)
+        self.clock = VehicleClock(reboot_jump_s=REBOOT_BACK_S, max_ahead_s=MAX_AHEAD_S)
         self.rate = VehicleRate()
         self.silence = Silence(stale_after_s)
         self.boot_zero_s = 0.0

@@ -302,3 +302,25 @@ def test_link_delay_counts_in_the_plans_lateness():
           f"{max(lat):.2f} s, late plans {d['deadline_misses']} of {len(lat)}, link delay "
           f"{d['link_delay_s']:.2f} s; no delay: max latency {clean['plan_latency_s_max']:.2f} "
           f"s, late {clean['deadline_misses']}")
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("behind_s", [1.1, 4.0, 9.5])
+def test_a_burst_of_old_stamps_is_a_link_stall_not_a_reboot(behind_s):
+    """Found by the soak (tests/test_soak.py): a relay that stalled 55 ms of wall time at 20x
+    delivered a burst 1.1 s of vehicle time old, two stamps that confirmed each other, and the
+    daemon declared a reboot (then crashed on its note). A burst up to 10 s old is a message
+    overtaken on the link; a vehicle whose clock starts again from near zero rebooted."""
+    vt = VehicleTime(stale_after_s=1.5)
+    for k in range(600):                                  # 30 s at 20 Hz, 20x
+        vt.stamp(0.05 * k, 1000.0 + 0.0025 * k)
+    now = vt.clock.now_s
+    for j in range(3):                                    # the stalled burst, in its order
+        st = vt.stamp(now - behind_s + 0.05 * j, 1001.6)
+        assert st is None or not st.reading.rebooted
+    assert vt.clock.reboots == 0 and vt.clock.now_s == now
+    st = vt.stamp(now + 0.05, 1001.61)                    # the link flows again
+    assert st is not None and not st.reading.rebooted and vt.clock.now_s == now + 0.05
+    for j in range(2):                                    # a real reboot: from 2 s again
+        st = vt.stamp(2.0 + 0.05 * j, 1002.0 + 0.0025 * j)
+    assert st is not None and st.reading.rebooted and vt.clock.reboots == 1

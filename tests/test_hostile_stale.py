@@ -280,3 +280,22 @@ def test_no_fresh_position_stops_commanding_until_a_plan_from_a_fresh_one():
           f"stale {got(21.3, 32.0)}, plans at {plans} s, skipped plans {s['skipped_plans']}, max "
           f"UAV-state error {max(e for _, e, _ in _errors(sim, daemon)):.3f} m, sim loiter "
           f"entries {sim['summary']['loiter_entries']}")
+
+
+@pytest.mark.unit
+def test_global_after_a_reboot_that_lost_local_is_said_without_an_age():
+    """Found by the soak: after a reboot (``clear``) LOCAL_POSITION_NED had been seen but not
+    since, and the note on switching to GLOBAL_POSITION_INT took the age of a time that was
+    None: a TypeError that stopped the daemon."""
+    s = VehicleState(ORIGIN)
+    s.on_home(codec.HomePosition(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_amsl_m,
+                                 0.0, 0.0, 0.0))
+    for i in range(11):
+        s.on_local(0.1 * i, _lpn(2.0 * i, 0.0))
+    s.clear()                                             # the vehicle rebooted
+    for i in range(40):
+        s.on_global(0.1 * i, _gpi(2.0 * i, 0.0))
+        s.check(0.1 * i)
+    assert s.source == "global"
+    said = [n for n in s.notes if "GLOBAL_POSITION_INT about" in n]
+    assert len(said) == 1 and "no LOCAL_POSITION_NED since the reboot" in said[0]
