@@ -104,6 +104,10 @@ daemon:
                                 #   k the daemon measures in flight, flown against planned
                                 #   course between plans (1 until 20 s of turning). Measured
                                 #   and recorded either way (ArduPlane SITL 0.60-0.65)
+  wind_triangle: false          # ours: where the vehicle sends no WIND, plan with the
+                                #   daemon's wind triangle (ground velocity less airspeed
+                                #   along the yaw; needs the true airspeed, which PX4's SIH
+                                #   and ArduPlane's VFR_HUD do not give); recorded either way
 
 fuel:
   table_file: null              # ours: the aircraft's own power table (guidance fit-power

@@ -217,6 +217,9 @@ class DaemonConfig(_Section):
     # paper's turn); "fit" plans with the k measured in flight (guidance.turn_fit; 1 until
     # 20 s of turning is seen). The fit is measured and recorded either way.
     turn_rate_factor: float | str = _f(1.0, added=True, lo=0.3, hi=1.5, choices=("fit",))
+    # plan with the daemon's own wind triangle where the vehicle sends no WIND (it needs the
+    # true airspeed: guidance.wind_estimate); it is recorded either way
+    wind_triangle: bool = _f(False, added=True)
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,7 @@ class Daemon:
         self.turn = PlanTurn(cfg.daemon.turn_rate_factor, cfg.planner.step_s)  # measured k
         o = cfg.origin
         self.vehicle = VehicleState(fields.GeoOrigin(o.lat_deg, o.lon_deg, o.alt_amsl_m),
-                                    MaxAges.from_config(cfg.daemon))
+                                    MaxAges.from_config(cfg.daemon), cfg.daemon.wind_triangle)
         self._position_lost = False
         self._commands_from_s = -math.inf     # no setpoints from a plan this old or older
         self.frames = FrameIntake(FrameGate.for_camera(cfg.camera))

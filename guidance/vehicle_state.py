@@ -74,7 +74,8 @@ class UavSample:
 
 
 class VehicleState:
-    def __init__(self, configured_origin: GeoOrigin, max_ages: MaxAges | None = None):
+    def __init__(self, configured_origin: GeoOrigin, max_ages: MaxAges | None = None,
+                 wind_triangle: bool = False):
         self.configured_origin = configured_origin
         self.max_ages = max_ages = max_ages or MaxAges()
         self.freshness = Freshness(max_ages)
@@ -94,7 +95,7 @@ class VehicleState:
         self._climb: tuple[float, float] | None = None
         self._roll: tuple[float, float] | None = None
         self._yaw: tuple[float, float] | None = None
-        self.wind = WindEstimate()                        # WIND, else the wind triangle
+        self.wind = WindEstimate(wind_triangle)           # WIND, else the triangle if asked
         self._ground_said = False
         self.energy_wh: float | None = None               # the battery's own count, if any
         self.power_w: float | None = None                 # its voltage x current, if given

@@ -10,6 +10,13 @@ from the position's ground velocity, VFR_HUD's airspeed and ATTITUDE's yaw ``psi
 heading while the turn is coordinated), averaged by a first-order filter of ``TAU_S`` (20 s)
 of vehicle time, so a gust's few seconds pass and a steady wind stays; it is given only after
 ``SETTLE_S`` (10 s) of samples. ``WIND`` is used while it is at most ``FRESH_S`` (3 s) old.
+
+The triangle is planned with only when asked (``daemon.wind_triangle: true``): it needs the
+true airspeed and a coordinated turn, and real autopilots give neither reliably. In still air
+ArduPlane SITL's VFR_HUD airspeed (an equivalent airspeed) and its skid make it 1.6 m/s, and
+PX4's SIH airplane, whose airspeed reads 9-10 m/s at a 13-17 m/s ground speed, made it 5-7
+m/s: planning with that phantom wind, PX4 left its altitude by 45 m (the autopilot test).
+It is computed and recorded either way (``estimate``).
 Pure: samples in, a vector out; no clock, no I/O.
 """
 
@@ -28,7 +35,8 @@ MAX_GAP_S = 2.0               # samples further apart restart the settling
 
 
 class WindEstimate:
-    def __init__(self):
+    def __init__(self, use_triangle: bool = False):
+        self.use_triangle = use_triangle
         self._msg: tuple[float, np.ndarray] | None = None   # (t_s, w) from WIND
         self._w = np.zeros(2)                               # the filtered triangle
         self._last_t: float | None = None
@@ -62,7 +70,7 @@ class WindEstimate:
         """(w (2,), its source: "WIND" or "estimate"), or (None, None) with neither."""
         if self._msg is not None and 0.0 <= t_s - self._msg[0] <= FRESH_S:
             return self._msg[1].copy(), "WIND"
-        if self._settled_s >= SETTLE_S:
+        if self.use_triangle and self._settled_s >= SETTLE_S:
             return self._w.copy(), "estimate"
         return None, None
 

@@ -40,7 +40,7 @@ def circle(seconds: float, rng=None, gust_sigma=0.0, dt=0.1, v=20.0):
 
 
 def test_the_triangle_of_an_exact_flight_is_the_wind():
-    est = WindEstimate()
+    est = WindEstimate(use_triangle=True)
     for t, ground, v, psi in circle(5.0):
         est.add(t, ground, v, psi)
         assert est.wind_ne_m_s(t) == (None, None)            # not settled before 10 s
@@ -55,7 +55,7 @@ def test_a_gusty_wind_is_averaged_within_the_gust_s_20_s_spread():
     tau leaves a stationary error of variance sigma^2 tau / (tau + T) per axis."""
     rng = np.random.default_rng(3)
     sigma = 2.0
-    est, errs = WindEstimate(), []
+    est, errs = WindEstimate(use_triangle=True), []
     for t, ground, v, psi in circle(3000.0, rng, sigma):
         est.add(t, ground, v, psi)
         if t > 200.0:
@@ -67,7 +67,7 @@ def test_a_gusty_wind_is_averaged_within_the_gust_s_20_s_spread():
 
 
 def test_the_wind_message_wins_while_fresh_and_a_gap_restarts_the_settling():
-    est = WindEstimate()
+    est = WindEstimate(use_triangle=True)
     for t, ground, v, psi in circle(30.0):
         est.add(t, ground, v, psi)
     est.on_wind_message(30.0, from_deg=90.0, speed_m_s=5.0)
@@ -79,6 +79,16 @@ def test_the_wind_message_wins_while_fresh_and_a_gap_restarts_the_settling():
     for k in range(1, int(SETTLE_S / 0.1) + 2):
         est.add(40.0 + 0.1 * k, np.array([20.0, 0.0]), 20.0, 0.0)
     assert est.wind_ne_m_s(51.2)[1] == "estimate"
+
+
+def test_by_default_only_wind_is_planned_with_and_the_triangle_recorded():
+    est = WindEstimate()
+    for t, ground, v, psi in circle(30.0):
+        est.add(t, ground, v, psi)
+    assert est.wind_ne_m_s(30.0) == (None, None)
+    assert np.allclose(est.estimate(), W, atol=1e-9)
+    est.on_wind_message(30.0, from_deg=230.0, speed_m_s=8.0)
+    assert est.wind_ne_m_s(30.0)[1] == "WIND"
 
 
 def test_no_airspeed_or_yaw_no_sample():
