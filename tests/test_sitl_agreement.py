@@ -4,7 +4,9 @@ Same configuration (one target at 500 m, ratio 1:5, 400 s), same physics step (t
 0.02 s), same camera rate and the same seeds: mean energy within 1 % and mean observed percent
 within 5 points. They differ only by the float32 wire and message timing (a plan reaches the
 vehicle some ticks after the instant it answers), which the planner amplifies run by run, so
-the comparison is of means. Slow (about 3 minutes): ``pytest -m slow tests/test_sitl_agreement.py``.
+the comparison is of means. At 20x: at 40x the 0.5 s deadline is 12.5 ms of wall time, and on
+this shared machine, running at half its usual speed, the energy came out 1.05 % off (CI runs
+it since session 6). Slow (about 5 minutes): ``pytest -m slow tests/test_sitl_agreement.py``.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from guidance.sitl import default_config, fly
 pytestmark = [pytest.mark.scenario, pytest.mark.slow]
 
 SEEDS = range(10)
-SPEEDUP = 40.0
+SPEEDUP = 20.0
 
 
 def test_sitl_agrees_with_run_mission_over_ten_seeds(tmp_path):
