@@ -186,7 +186,7 @@ class GuidanceController:
         the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``) and
         the airframe's turn factor (rounded to 0.01; ``guidance.turn_fit``)."""
         h = self.cfg.scenario.altitude_m if height_m is None else float(round(height_m))
-        k = 1.0 if turn_factor == 1.0 else round(turn_factor, 2)
+        k = round(turn_factor, 2)
         key = (frames_per_step, h, k)
         p = self._planners.get(key)
         if p is None:

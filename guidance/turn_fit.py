@@ -102,14 +102,13 @@ class PlanTurn:
         self.step_s = step_s
         self.fit = TurnFit()
         self._flown_from: float | None = None     # the last plan's instant, if commanded
-        self._course_rad: float | None = None
+        self._course_rad = 0.0                    # the course then (read once it is set)
 
     def factor_at(self, prev_plan, t_s: float, course_rad: float, commanding: bool) -> float:
         """The k for the plan at ``t_s``, the vehicle's course then given; the interval since
         ``prev_plan`` is fitted first if its commands were flown throughout (``commanding``
         at both plans)."""
-        if (commanding and prev_plan is not None and self._flown_from == prev_plan.t_s
-                and self._course_rad is not None):
+        if commanding and prev_plan is not None and self._flown_from == prev_plan.t_s:
             model = planned_turn_rad(prev_plan, t_s, self.step_s)
             if model is not None:
                 self.fit.add(math.remainder(course_rad - self._course_rad, 2.0 * math.pi),

@@ -55,9 +55,10 @@ class WindEstimate:
         raw = np.asarray(ground_ne_m_s, float) - airspeed_m_s * np.array(
             [math.cos(yaw_rad), math.sin(yaw_rad)])                 # v_g - V (cos, sin)
         dt = None if self._last_t is None else t_s - self._last_t
+        if dt == 0.0:
+            return                                                  # the same instant again
         if dt is None or not 0.0 < dt <= MAX_GAP_S:
-            if dt is None or dt > MAX_GAP_S or dt < 0.0:
-                self._w, self._settled_s = raw, 0.0                 # start (again) from it
+            self._w, self._settled_s = raw, 0.0                     # start (again) from it
             self._last_t = t_s
             return
         a = 1.0 - math.exp(-dt / TAU_S)
