@@ -83,32 +83,41 @@ def format_fit(fit: PowerFit | None, cells, rule: SteadyRule, n_steady: int,
     return "\n".join(lines)
 
 
-def cmd(args) -> int:
-    _check_grid(args)
-    rule = SteadyRule(args.window, args.airspeed_tol, args.roll_tol, args.climb_tol)
+def fit_logs(tlogs, speeds, banked_deg: float, out, rule: SteadyRule | None = None,
+             min_samples: int = 10, fill: bool = False) -> dict:
+    """Fit the table of ``tlogs`` on the grid, print it and write it to ``out``; the fit as
+    ``--json`` prints it. ``UsageError`` (one line, after the coverage) where it cannot."""
+    rule = rule or SteadyRule()
     try:
-        log = read_flight_logs(args.tlogs)
+        log = read_flight_logs(tlogs)
     except FlightLogError as exc:
         raise UsageError(f"guidance fit-power: {exc}") from None
     samples = steady_samples(log, rule)
     try:
-        fit = fit_table(samples, args.speeds, args.banked_deg, args.min_samples, args.fill)
+        fit = fit_table(samples, speeds, banked_deg, min_samples, fill)
     except FitError as exc:
         if exc.cells:                                # the coverage, then the refusal
             print(format_fit(None, exc.cells, rule, samples.power_w.size, samples.looked_at),
                   flush=True)
         raise UsageError(f"guidance fit-power: {exc}") from None
     print(format_fit(fit, fit.cells, rule, samples.power_w.size, samples.looked_at))
-    write_power_table(args.out, fit.table, fit={
-        "logs": len(args.tlogs), "rule": rule.describe(), "samples": fit.used,
+    write_power_table(out, fit.table, fit={
+        "logs": len(tlogs), "rule": rule.describe(), "samples": fit.used,
         "rms_w": round(fit.rms_w, 4), "max_abs_w": round(fit.max_abs_w, 4),
         "cells": {c.name: c.samples for c in fit.cells}},
         header="power over airspeed x bank in Table I's form: guidance fit-power")
-    print(f"table written to {args.out}")
+    print(f"table written to {out}")
+    return {"table": fit.table.to_doc(), "rms_w": fit.rms_w, "max_abs_w": fit.max_abs_w,
+            "mean_power_w": fit.mean_power_w, "samples": fit.used, "outside": fit.outside,
+            "steady": int(samples.power_w.size), "looked_at": samples.looked_at,
+            "cells": [asdict(c) for c in fit.cells]}
+
+
+def cmd(args) -> int:
+    _check_grid(args)
+    rule = SteadyRule(args.window, args.airspeed_tol, args.roll_tol, args.climb_tol)
+    doc = fit_logs(args.tlogs, args.speeds, args.banked_deg, args.out, rule, args.min_samples,
+                   args.fill)
     if args.json:
-        print(json.dumps(json_safe({
-            "table": fit.table.to_doc(), "rms_w": fit.rms_w, "max_abs_w": fit.max_abs_w,
-            "samples": fit.used, "outside": fit.outside, "steady": int(samples.power_w.size),
-            "looked_at": samples.looked_at,
-            "cells": [asdict(c) for c in fit.cells]}), allow_nan=False))
+        print(json.dumps(json_safe(doc), allow_nan=False))
     return 0

@@ -46,7 +46,7 @@ from guidance.power_log import FlightLog
 from guidance.power_table import PowerTable, PowerTableError
 
 SMOOTH = 1e-3                # weight of the smoothing rows with fill (per sample's sqrt)
-SPEED_EPS_M_S = 1e-3         # a sample this close past the first or last row is on it
+SPEED_EPS_M_S = 0.1          # a sample this close past the first or last row is on it
 BANK_EPS = 1e-3              # ... and |phi| / phi_b this close past 1
 
 

@@ -35,7 +35,7 @@ import yaml
 import bridge
 from bridge.link import free_udp_port
 from guidance import argtypes, mapview
-from guidance.argtypes import EXIT_BAD_INPUT, json_safe
+from guidance.argtypes import EXIT_BAD_INPUT, UsageError, json_safe
 from guidance.children import child_env as _env
 from guidance.children import python_cmd, stop_process
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
@@ -48,6 +48,8 @@ from guidance.sitl_autopilot import (
     check_path,
     fly_autopilot,
 )
+from guidance.sitl_calibrate import CALIBRATING
+from guidance.sitl_calibrate import calibrate as calibrate_on
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
 from sim_vehicle.vehicle import SimWorld
 
@@ -243,6 +245,10 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--instance", type=argtypes.instance, default=0, metavar="N",
                    help="the autopilot's instance number 0..9: its ports and scratch "
                         "directory (default 0), so several can run side by side")
+    p.add_argument("--calibrate", action="store_true",
+                   help="fly a calibration sweep of the configuration's airspeeds and banks "
+                        "instead of a mission (sim or arduplane), fit its power table into "
+                        "REPORT/power.yaml (for fuel.table_file) and print it")
     return p
 
 
@@ -262,8 +268,12 @@ def resolve(config: str | None, duration_s: float | None) -> Config:
 
 def run(config: str | None, seed: int, speedup: float | None, duration_s: float | None,
         report: str, as_json: bool, outs: tuple = (), vehicle: str = "sim",
-        autopilot_path: str | None = None, instance: int = 0) -> int:
+        autopilot_path: str | None = None, instance: int = 0, calibrate: bool = False) -> int:
     """``guidance sitl`` with parsed arguments (also called by ``guidance.cli``)."""
+    if calibrate and vehicle not in CALIBRATING:
+        print(f"guidance sitl: --calibrate flies on {' or '.join(CALIBRATING)} (guidance "
+              f"calibrate speaks the ArduPilot profile), not {vehicle}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if vehicle != "sim" and not autopilot_path:
         flag = "--ardupilot" if vehicle == "arduplane" else "--px4"
         print(f"guidance sitl: --vehicle {vehicle} needs {flag} PATH (the autopilot's SITL "
@@ -287,10 +297,13 @@ def run(config: str | None, seed: int, speedup: float | None, duration_s: float 
         return EXIT_BAD_INPUT
     out = Path(report)
     sc = cfg.scenario
+    progress = lambda line: print(f"  {line}", file=sys.stderr)      # noqa: E731
+    if calibrate:
+        return _calibrate(cfg, vehicle, autopilot_path, out, speedup, instance, progress,
+                          as_json)
     print(f"sitl: {sc.n_targets} target(s) at {sc.altitude_m:g} m, ratio "
           f"{cfg.planner.lambda1:g}:{cfg.planner.lambda2:g}, {sc.duration_s:g} s at "
           f"{speedup:g}x, seed {seed}; report in {out}", file=sys.stderr)
-    progress = lambda line: print(f"  {line}", file=sys.stderr)      # noqa: E731
     try:
         if vehicle == "sim":
             summary = fly(cfg, seed, speedup, out, progress=progress,
@@ -335,11 +348,31 @@ def run(config: str | None, seed: int, speedup: float | None, duration_s: float 
     return 0
 
 
+def _calibrate(cfg: Config, vehicle: str, path: str | None, out: Path, speedup: float,
+               instance: int, progress, as_json: bool) -> int:
+    """``guidance sitl --calibrate`` (``guidance.sitl_calibrate``)."""
+    print(f"sitl: calibration flight on {vehicle} at {cfg.scenario.altitude_m:g} m, "
+          f"{speedup:g}x; report in {out}", file=sys.stderr)
+    try:
+        doc = calibrate_on(cfg, vehicle, path, out, speedup=speedup, instance=instance,
+                           progress=progress)
+    except (AutopilotRunFailed, SitlVehicleError) as e:
+        print(f"guidance sitl: {e}", file=sys.stderr)
+        return 1
+    except UsageError as e:                    # the fit refused: the coverage is printed
+        print(e, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"  report          {out / 'calibration.json'}, {doc['tlog']}")
+    if as_json:
+        print(json.dumps(json_safe(doc), allow_nan=False), flush=True)
+    return 0
+
+
 def run_args(args) -> int:
     """``guidance sitl`` from parsed options (``add_arguments``)."""
     path = args.ardupilot if args.vehicle == "arduplane" else args.px4
     return run(args.config, args.seed, args.speedup, args.duration, args.report, args.json,
-               tuple(args.out), args.vehicle, path, args.instance)
+               tuple(args.out), args.vehicle, path, args.instance, args.calibrate)
 
 
 def main(argv: list[str] | None = None) -> int:

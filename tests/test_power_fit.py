@@ -156,6 +156,22 @@ def test_cells_without_data_are_refused_or_filled_and_named(own_log):
         assert np.allclose(col[:3], own, atol=CURRENT_RES_W)
 
 
+def test_an_autopilot_holding_an_edge_row_a_little_fast_is_on_it(tmp_path):
+    """ArduPlane SITL held 24.00-24.10 m/s for 24 asked (its TECS): samples up to 0.1 m/s past
+    the grid's last row are on it, further ones outside it (never extrapolated)."""
+    path = tmp_path / "fast.tlog"
+    write_log(path, sweep_legs((15, 20, 26.08), (0, 35)))
+    fit = fit_table(steady_samples(read_flight_logs([path])), OWN.speed_m_s, 35.0)
+    assert fit.outside == 0 and all(c.samples >= 10 for c in fit.cells)
+    # the edge row takes the samples' power: 0.08 m/s of the last segment's slope above it
+    slope = (OWN.level_w[2] - OWN.level_w[1]) / 6.0
+    assert fit.table.level_w[2] == pytest.approx(OWN.level_w[2] + 0.08 * slope, abs=0.1)
+    path = tmp_path / "faster.tlog"
+    write_log(path, sweep_legs((15, 20, 26.3), (0, 35)))
+    with pytest.raises(FitError, match="level 26 m/s, banked 26 m/s"):
+        fit_table(steady_samples(read_flight_logs([path])), OWN.speed_m_s, 35.0)
+
+
 def test_a_column_never_flown_cannot_be_filled(tmp_path):
     path = tmp_path / "level.tlog"
     write_log(path, sweep_legs((15, 20, 26), (0,)))
@@ -319,3 +335,12 @@ def test_guidance_calibrate_against_sim_vehicle_gives_back_the_table_it_flies(tm
     fitted = read_power_table(out)
     for got, want in ((fitted.level_w, OWN.level_w), (fitted.banked_w, OWN.banked_w)):
         assert np.all(np.abs(np.array(got) / np.array(want) - 1) < 0.01), (got, want)
+
+
+def test_a_calibration_on_px4_is_refused_in_one_line(tmp_path, capsys):
+    code = main(["sitl", "--calibrate", "--vehicle", "px4", "--px4", str(tmp_path),
+                 "--report", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and "\n" not in err
+    assert err.startswith("guidance sitl: --calibrate flies on sim or arduplane")
+    assert not (tmp_path / "r").exists()

@@ -266,3 +266,63 @@ def test_a_family_off_the_papers_settings_is_not_set_beside_the_paper(tmp_path):
         assert ("Not comparable: these runs differ from the paper's settings in "
                 f"`planner.horizon_steps = {h}`.") in fam
         assert "| 1 | 500 m | 1:20 | 11.20 |" not in fam
+
+
+def _wind_db(tmp_path):
+    """configs/wind.yaml with made-up rows: the error grows with the wind, three times as
+    fast unaware of it; the observed frames fall, four times as fast unaware."""
+    db = tmp_path / "wind.sqlite"
+    with Store.open(db) as st:
+        sweep = load_sweep(ROOT / "configs" / "wind.yaml")
+        st.add_sweep(sweep, "test", "none")
+        for sc in sweep.configs:
+            c = sc.cfg
+            w, aware, n_t = c.scenario.wind_speed_m_s, c.planner.wind_aware, c.scenario.n_targets
+            for seed in range(7):
+                err = 4.0 + 0.1 * w * (1 if aware else 3) + 0.3 * seed + 0.01 * c.planner.lambda2
+                obs = 75.0 - w * (0.5 if aware else 2.0) + seed
+                row = {k: 0.0 for k in RUN_COLUMNS}
+                row.update(config_hash=sc.hash, seed=seed, energy_wh=12.0 + 0.01 * w + 0.02 * seed,
+                           error_m_per_target=[err] * n_t, observed_pct=[obs] * n_t,
+                           error_m_mean=err, observed_pct_mean=obs,
+                           all_observed=int(not (w == 12 and not aware and seed == 0)),
+                           lost_at_end=0, plans=100, host="x", cpu_s=0.5, wall_s=0.5)
+                st.insert_run(row)
+    return db
+
+
+@pytest.mark.unit
+def test_the_wind_sweep_is_laid_out_against_wind_speed(tmp_path):
+    db = _wind_db(tmp_path)
+    assert cli_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    out = tmp_path / "rep"
+    md = (out / "README.md").read_text()
+    assert "\n## Family " not in md and md.count("\n## Wind study 1") == 1
+    one = md.split("### 1 target")[1].split("### 2 targets")[0]
+    tabs = _tables(one)
+    med = tabs["Median location error (m), median [95% CI]"]
+    seeds = np.arange(7)
+    for w in (0, 4, 8, 12):
+        for label, k, lam in (("NBO 1:0", 1, 0), ("NBO 1:20", 1, 20),
+                              ("NBO 1:0, unaware of wind", 3, 0)):
+            errs = 4.0 + 0.1 * w * k + 0.3 * seeds + 0.01 * lam
+            m, lo, hi = _median_interval(list(errs))
+            assert med[(label, f"wind {w} m/s")] == f"{m:.1f} [{lo:.1f}, {hi:.1f}]"
+    allo = tabs["Runs in which every target was seen at least once (%), [95% Wilson CI]"]
+    p, lo, hi = _wilson(6, 7)
+    assert allo[("NBO 1:0, unaware of wind", "wind 12 m/s")] == f"{p:.1f} [{lo:.1f}, {hi:.1f}]"
+    # what wind costs, and what knowing it is worth (rows keyed by wind and planner)
+    cost = [r.split("|")[1:-1] for r in one.splitlines() if r.startswith("| 8 | NBO 1:0 |")]
+    assert len(cost) == 1
+    cells = [c.strip() for c in cost[0]]
+    still, at8 = 4.0 + 0.9, 4.0 + 0.8 + 0.9
+    assert cells[2] == f"{at8:.2f}" and cells[3] == f"{at8 / still:.2f} holds"
+    assert cells[4] == "100.0" and cells[5] == "+0.0 holds"
+    assert cells[7] == f"{4.0 + 2.4 + 0.9:.2f}"
+    gain = 8 * (2.0 - 0.5)                                 # aware - unaware, every seed alike
+    assert cells[9] == f"+{gain:.1f} ± 0.0 (7 seeds)"
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["configs"] == [] and len(doc["wind"]) == 40
+    assert {(c["wind_speed_m_s"], c["wind_aware"]) for c in doc["wind"]} == \
+        {(w, a) for w in (0.0, 4.0, 8.0, 12.0) for a in (True, False)}
+    assert (out / "wind_error_energy.png").stat().st_size > 10_000

@@ -29,6 +29,7 @@ from guidance.experiment.tables import (
     paper_last_ratio,
     runs_table,
 )
+from guidance.experiment.wind_report import wind_markdown, wind_studies, wind_summary
 
 
 def _date(t: float) -> str:
@@ -236,7 +237,7 @@ def _family_markdown(fam: Family, outdir: Path, prefix: str, figures: bool) -> t
     return "\n".join(parts), notes
 
 
-def summary_document(families: list[Family]) -> dict:
+def summary_document(families: list[Family], studies: list | None = None) -> dict:
     out = []
     for fam in families:
         for e in fam.entries:
@@ -245,8 +246,11 @@ def summary_document(families: list[Family]) -> dict:
                         "altitude_m": e.altitude_m, "lambda1": e.lambda1,
                         "lambda2": e.lambda2, "label": e.row_label,
                         **e.summary.to_dict()})
-    return {"families": [{"family": f.index + 1, "differences": f.differences}
-                         for f in families], "configs": out}
+    doc = {"families": [{"family": f.index + 1, "differences": f.differences}
+                        for f in families], "configs": out}
+    if studies:
+        doc["wind"] = wind_summary(studies)
+    return doc
 
 
 def render_report(store: Store, outdir: str | Path, figures: bool = True) -> Path:
@@ -269,15 +273,21 @@ def render_report(store: Store, outdir: str | Path, figures: bool = True) -> Pat
            "order statistics for medians, Wilson for percentages of runs.", "",
            "## Sweeps in this database", "", sweeps_section(store), ""]
     notes = []
-    for fam in families:
+    studies, paper_form = wind_studies(families)
+    for fam in paper_form:
         prefix = "" if fam.index == 0 else f"family{fam.index + 1}_"
         text, n = _family_markdown(fam, out, prefix, figures)
+        doc += [text, ""]
+        notes += n
+    for study in studies:
+        text, n = wind_markdown(study, out, "" if study.index == 0
+                                else f"study{study.index + 1}_", figures)
         doc += [text, ""]
         notes += n
     if notes:
         doc += ["## Notes", ""] + [f"- {n}" for n in sorted(set(notes))] + [""]
     index = out / "README.md"
     index.write_text("\n".join(doc))
-    (out / "summary.json").write_text(json.dumps(json_safe(summary_document(families)),
+    (out / "summary.json").write_text(json.dumps(json_safe(summary_document(paper_form, studies)),
                                                  indent=1, allow_nan=False))
     return index

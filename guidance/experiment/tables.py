@@ -93,14 +93,19 @@ class Family:
         return f"Family {self.index + 1}: {what}"
 
 
-def _family_key(config: dict) -> str:
+def strip_keys(config: dict, paths) -> dict:
+    """A copy of ``config`` without the keys at ``paths`` (tuples of names)."""
     c = json.loads(json.dumps(config))
-    for path in SWEPT:
+    for path in paths:
         node = c
         for p in path[:-1]:
-            node = node[p]
+            node = node.get(p, {})
         node.pop(path[-1], None)
-    return json.dumps(c, sort_keys=True)
+    return c
+
+
+def _family_key(config: dict) -> str:
+    return json.dumps(strip_keys(config, SWEPT), sort_keys=True)
 
 
 def _differences(config: dict) -> list[str]:
@@ -195,7 +200,7 @@ METRICS = (
 )
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def table(header: list[str], rows: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |",
              "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
@@ -266,7 +271,7 @@ def metric_table(entries: list[Entry], key: str) -> str:
                 f"{gains[c][0]:.2f}% ± {gains[c][1]:.2f}" if c in gains
                 and math.isfinite(gains[c][1]) else
                 (f"{gains[c][0]:.2f}%" if c in gains else "—") for c in cols])
-    return f"{title}\n\n{_table(header, body)}"
+    return f"{title}\n\n{table(header, body)}"
 
 
 def runs_table(entries: list[Entry]) -> str:
@@ -275,7 +280,7 @@ def runs_table(entries: list[Entry]) -> str:
     header = ["Ratio / planner"] + [f"{a:g} m {m}" for a, m in cols]
     body = [[lab] + [str(cells[(lab, a, m)].summary.runs) if (lab, a, m) in cells else "—"
                      for a, m in cols] for lab in row_labels(entries)]
-    return f"Runs per cell\n\n{_table(header, body)}"
+    return f"Runs per cell\n\n{table(header, body)}"
 
 
 # --------------------------------------------------------------------------- the paper
@@ -325,7 +330,7 @@ def paper_comparison(entries: list[Entry]) -> str:
                 row += [f"{g:.2f}% ± {h:.2f}" if math.isfinite(h) else f"{g:.2f}%",
                         f"{g - pub:+.2f} pp", ""]
             body.append(row)
-    return _table(header, body)
+    return table(header, body)
 
 
 def compute_table(entries: list[Entry]) -> str:
@@ -344,4 +349,4 @@ def compute_table(entries: list[Entry]) -> str:
                      fmt_num(plan[len(plan) // 2], 2) if plan else "—"])
     header = ["Mode", "Planner", "Targets", "Runs", "CPU s / run (mean)",
               "Wall s / run (mean)", "Plan ms (median of run medians)"]
-    return _table(header, body)
+    return table(header, body)
