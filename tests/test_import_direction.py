@@ -56,7 +56,7 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                  "guidance.experiment", "guidance.sitl", "guidance.sitl_autopilot",
                  "guidance.sitl_bench", "guidance.sitl_vehicles", "guidance.autopilot_table",
                  "guidance.children", "guidance.power_log", "guidance.power_fit",
-                 "guidance.power_cli"),
+                 "guidance.power_cli", "guidance.sitl_calibrate"),
                 ("shared", "bridge", "tracker", "planner", "sim", "flight")),
 }
 
