@@ -9,7 +9,9 @@
 # steps, time steps are at least 1 ms, speeds at most 100 m/s, |origin.lat_deg| at most 85.
 
 # paper: the paper's model exactly; robust: expected detection (p_vis) in the planner and
-# negative information in the tracker (SPEC, "Two modes"; robust is the product's default)
+# negative information in the tracker (SPEC, "Two modes"; robust is the product's default);
+# lookahead: robust, and past the 12 s horizon the lead-pursuit law flies planner.tail_steps
+# more steps whose cost counts (a rollout's cost-to-go; README, "Beyond the paper")
 mode: robust
 
 scenario:
@@ -67,6 +69,8 @@ planner:
   wind_aware: true              # ours: the plan drifts with the wind (in process the world's
                                 #   steady wind; in the daemon the vehicle's WIND, else its
                                 #   estimate); false: the paper's still-air plan in any wind
+  tail_steps: 8                 # ours, lookahead mode only: steps past the horizon ...
+  tail_step_s: 4.0              #   ... of this length (32 s more: 44 s in all)
 
 sim:
   physics_dt_s: 2.0             # ours: the in-process world's step (guidance mission,

@@ -169,6 +169,10 @@ class PlannerConfig(_Section):
     # the plan drifts with the wind the planner is given (the world's steady wind in process,
     # the vehicle's WIND in the daemon); false: the paper's still-air plan in any wind
     wind_aware: bool = _f(True, added=True)
+    # lookahead mode: past the horizon the lead-pursuit law flies this many steps more, and
+    # the cost counts them (the cost-to-go of a rollout); paper and robust have no tail
+    tail_steps: int = _f(8, added=True, lo=1, hi=30)
+    tail_step_s: float = _f(4.0, added=True, lo=0.5, hi=30.0)
 
     def _check_rules(self) -> None:
         ratio = self.replan_period_s / self.step_s
@@ -242,7 +246,7 @@ class FuelConfig(_Section):
 
 @dataclass(frozen=True)
 class Config(_Section):
-    mode: str = _f("robust", choices=("paper", "robust"))
+    mode: str = _f("robust", choices=("paper", "robust", "lookahead"))
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     uav: UavConfig = field(default_factory=UavConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -252,6 +256,12 @@ class Config(_Section):
     origin: OriginConfig = field(default_factory=OriginConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     fuel: FuelConfig = field(default_factory=FuelConfig)
+
+    @property
+    def expects_detection(self) -> bool:
+        """robust and lookahead: the plans expect detection (p_vis) and the tracker takes
+        negative information; paper: neither."""
+        return self.mode != "paper"
 
     def _check_rules(self) -> None:
         """The rules between sections (each section has checked its own keys already)."""

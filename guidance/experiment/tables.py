@@ -23,7 +23,7 @@ from guidance.models.fuel import FuelTable
 
 SWEPT = (("mode",), ("planner", "kind"), ("planner", "lambda1"), ("planner", "lambda2"),
          ("scenario", "n_targets"), ("scenario", "altitude_m"))
-MODES = ("paper", "robust")
+MODES = ("paper", "robust", "lookahead")
 BASELINE_NAMES = {
     "slsqp": "SLSQP (fmincon-like)",
     "lead_pursuit": "lead pursuit",

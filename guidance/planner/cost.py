@@ -35,7 +35,7 @@ from numba import njit
 
 from guidance.models.camera import in_fov_cs
 from guidance.models.fuel import power_w
-from guidance.models.kinematics import uav_step
+from guidance.models.kinematics import GRAVITY_M_S2, uav_step
 from guidance.models.measurement import measurement_cov
 
 # indices into the packed scalar parameter vector ``prm`` of ``batch_cost``
@@ -43,7 +43,10 @@ I_STEP_S, I_MIN_V, I_MAX_V, I_ALT, I_TAN_W, I_TAN_H = 0, 1, 2, 3, 4, 5
 I_RANGE_FRAC, I_ANGLE_SIG, I_REFF_B = 6, 7, 8
 I_LAMBDA1, I_LAMBDA2, I_GAMMA, I_ROBUST, I_FRAMES, I_BANKED_RAD = 9, 10, 11, 12, 13, 14
 I_TURN = 15                         # k of theta' = theta + k g dt tan(phi) / V (1: the paper)
-N_PRM = 16
+# lookahead mode's tail (0 steps: none, paper and robust): steps, their length, and the base
+# law that flies it (lead pursuit: capture radius, far distance, accel and bank limits)
+I_TAIL_N, I_TAIL_DT, I_CAPTURE_M, I_FAR_M, I_MAX_ACCEL, I_MAX_BANK = 16, 17, 18, 19, 20, 21
+N_PRM = 22
 
 
 def pvis_unit_points(n_rings: int, per_ring: int) -> np.ndarray:
@@ -127,15 +130,17 @@ def visible_reach_m(alt_m, max_bank_rad, tan_w, tan_h):
 
 
 @njit(cache=True)
-def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
-               fuel_banked, unit_pts, n_outer, reach_m, out_cost, traj_out, trace_out):
+def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, fuel_v,
+               fuel_level, fuel_banked, unit_pts, n_outer, reach_m, out_cost, traj_out,
+               trace_out):
     """Cost (n,) of candidate control sequences ``controls (n, H, 2)``.
 
     uav0 (4,) = (north_m, east_m, speed_m_s, heading_rad) at plan time (the airspeed and the
     air heading); wind_ne (2,) the wind the UAV drifts in over the horizon (m/s, where the
     air blows towards; zeros: the paper's still air, an exact zero added);
-    nominal_pos (H + 1, n_t, 2) nominal target positions at steps 0..H;
-    cov0 (n_t, 4, 4) track covariances at plan time; q_mat (4, 4) process noise over one step;
+    nominal_pos (H + 1 + tail, n_t, 2) nominal target positions at steps 0..H, then at the
+    tail's steps; cov0 (n_t, 4, 4) track covariances at plan time; q_mat (4, 4) process noise
+    over one step, q_tail (4, 4) over one tail step;
     prm (N_PRM,) packed scalars (``I_*``); fuel_* Table I arrays;
     traj_out (n_rec, H + 1, 4) and trace_out (n_rec, H, n_t) are filled for the first
     ``n_rec`` candidates (pass zero-length arrays for none).
@@ -146,8 +151,8 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, f
     alt = prm[I_ALT]
     tan_w, tan_h = prm[I_TAN_W], prm[I_TAN_H]
     robust = prm[I_ROBUST] > 0.5
-    frames = prm[I_FRAMES]
     lam1, lam2, gamma = prm[I_LAMBDA1], prm[I_LAMBDA2], prm[I_GAMMA]
+    tail_n, tail_dt = int(prm[I_TAIL_N]), prm[I_TAIL_DT]
     n_rec = traj_out.shape[0]
     p = np.empty((n_t, 4, 4))
     pm = np.empty((4, 4))
@@ -176,49 +181,40 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, f
             cb, sb = math.cos(bank), math.sin(bank)          # the camera's attitude at k + 1
             ch, sh = math.cos(uh), math.sin(uh)
             for t in range(n_t):
-                # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
-                for a in range(2):
-                    for b in range(2):
-                        pm[a, b] = (p[t, a, b] + dt * (p[t, a, b + 2] + p[t, a + 2, b])
-                                    + dt * dt * p[t, a + 2, b + 2])
-                        pm[a, b + 2] = p[t, a, b + 2] + dt * p[t, a + 2, b + 2]
-                        pm[a + 2, b] = p[t, a + 2, b] + dt * p[t, a + 2, b + 2]
-                        pm[a + 2, b + 2] = p[t, a + 2, b + 2]
-                for a in range(4):
-                    for b in range(4):
-                        pm[a, b] += q_mat[a, b]
-                mn, me = nominal_pos[k + 1, t, 0], nominal_pos[k + 1, t, 1]
-                dn, de = mn - un, me - ue
-                vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
-                if vis:
-                    seen[t] = True
-                if robust:
-                    w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, cb,
-                                         sb, ch, sh, tan_w, tan_h, unit_pts, n_outer, reach_m)
-                else:
-                    w = 1.0 if vis else 0.0
-                if w > 0.0:
-                    r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC],
-                                                       prm[I_ANGLE_SIG], prm[I_REFF_B])
-                    s_nn = pm[0, 0] + r_nn / frames            # S = H P- H' + R / frames
-                    s_ne = pm[0, 1] + r_ne / frames
-                    s_ee = pm[1, 1] + r_ee / frames
-                    det = s_nn * s_ee - s_ne * s_ne
-                    i_nn, i_ne, i_ee = s_ee / det, -s_ne / det, s_nn / det   # S^-1
-                    # P+ = P- - w P- H' S^-1 H P-   (= P- - w K S K')
-                    for a in range(4):
-                        g0 = pm[a, 0] * i_nn + pm[a, 1] * i_ne
-                        g1 = pm[a, 0] * i_ne + pm[a, 1] * i_ee
-                        for b in range(4):
-                            p[t, a, b] = pm[a, b] - w * (g0 * pm[0, b] + g1 * pm[1, b])
-                else:
-                    for a in range(4):
-                        for b in range(4):
-                            p[t, a, b] = pm[a, b]
-                tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                tr = _look(p, pm, t, dt, q_mat, nominal_pos[k + 1, t, 0],
+                           nominal_pos[k + 1, t, 1], un, ue, cb, sb, ch, sh, seen, robust,
+                           prm, unit_pts, n_outer, reach_m)
                 trace_sum += tr
                 if c < n_rec:
                     trace_out[c, k, t] = tr
+        end = horizon
+        if tail_n > 0:                     # lookahead: the base law flies on (cost-to-go)
+            tail_trace, tail_power = 0.0, 0.0
+            for j in range(tail_n):
+                worst, q_idx = -1.0, 0       # aim: the most uncertain track, a step ahead
+                for t in range(n_t):
+                    tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                    if tr > worst:
+                        worst, q_idx = tr, t
+                ia = horizon + min(j + 2, tail_n)
+                accel, bank = pursuit_control(un, ue, uv, uh, nominal_pos[ia, q_idx, 0],
+                                              nominal_pos[ia, q_idx, 1], wind_ne[0],
+                                              wind_ne[1], tail_dt, prm)
+                tail_power += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
+                                      prm[I_BANKED_RAD])
+                un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, tail_dt, prm[I_MIN_V],
+                                          prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
+                cb, sb = math.cos(bank), math.sin(bank)
+                ch, sh = math.cos(uh), math.sin(uh)
+                for t in range(n_t):
+                    tail_trace += _look(p, pm, t, tail_dt, q_tail,
+                                        nominal_pos[horizon + j + 1, t, 0],
+                                        nominal_pos[horizon + j + 1, t, 1], un, ue, cb, sb,
+                                        ch, sh, seen, robust, prm, unit_pts, n_outer, reach_m)
+            # per second as the horizon's steps: traces every dt, the power over H dt
+            trace_sum += tail_trace * (tail_dt / dt)
+            power_sum += tail_power * (tail_dt / dt)
+            end = horizon + tail_n
         # weighted trace penalty on the worst never-seen target
         wtp = 0.0
         worst = -1.0
@@ -229,11 +225,87 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, f
                 if tr > worst:
                     worst, q_idx = tr, t
         if q_idx >= 0:
-            dn = nominal_pos[horizon, q_idx, 0] - un
-            de = nominal_pos[horizon, q_idx, 1] - ue
+            dn = nominal_pos[end, q_idx, 0] - un
+            de = nominal_pos[end, q_idx, 1] - ue
             ch, sh = math.cos(uh), math.sin(uh)
             along = abs(ch * dn + sh * de) - alt * tan_h
             cross = abs(-sh * dn + ch * de) - alt * tan_w
             dist = math.sqrt(max(along, 0.0) ** 2 + max(cross, 0.0) ** 2)   # MDO, D
             wtp = gamma * dist * worst
         out_cost[c] = lam1 * trace_sum + lam2 * power_sum / horizon + wtp
+
+
+@njit(cache=True)
+def _look(p, pm, t, dt, q_mat, mn, me, un, ue, cb, sb, ch, sh, seen, robust, prm, unit_pts,
+          n_outer, reach_m):
+    """Track ``t``'s covariance ``p[t]`` over one step of ``dt`` and the nominal look at its
+    end (the camera at ``(un, ue)``, roll and yaw cosines and sines given; the nominal target
+    at ``(mn, me)``): predicted, then updated with the expected detection; ``seen[t]`` set if
+    the nominal position is in view. Returns the trace of the updated covariance."""
+    # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
+    for a in range(2):
+        for b in range(2):
+            pm[a, b] = (p[t, a, b] + dt * (p[t, a, b + 2] + p[t, a + 2, b])
+                        + dt * dt * p[t, a + 2, b + 2])
+            pm[a, b + 2] = p[t, a, b + 2] + dt * p[t, a + 2, b + 2]
+            pm[a + 2, b] = p[t, a + 2, b] + dt * p[t, a + 2, b + 2]
+            pm[a + 2, b + 2] = p[t, a + 2, b + 2]
+    for a in range(4):
+        for b in range(4):
+            pm[a, b] += q_mat[a, b]
+    alt, tan_w, tan_h = prm[I_ALT], prm[I_TAN_W], prm[I_TAN_H]
+    dn, de = mn - un, me - ue
+    vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
+    if vis:
+        seen[t] = True
+    if robust:
+        w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, cb, sb, ch,
+                             sh, tan_w, tan_h, unit_pts, n_outer, reach_m)
+    else:
+        w = 1.0 if vis else 0.0
+    if w > 0.0:
+        frames = prm[I_FRAMES]
+        r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC], prm[I_ANGLE_SIG],
+                                           prm[I_REFF_B])
+        s_nn = pm[0, 0] + r_nn / frames            # S = H P- H' + R / frames
+        s_ne = pm[0, 1] + r_ne / frames
+        s_ee = pm[1, 1] + r_ee / frames
+        det = s_nn * s_ee - s_ne * s_ne
+        i_nn, i_ne, i_ee = s_ee / det, -s_ne / det, s_nn / det   # S^-1
+        # P+ = P- - w P- H' S^-1 H P-   (= P- - w K S K')
+        for a in range(4):
+            g0 = pm[a, 0] * i_nn + pm[a, 1] * i_ne
+            g1 = pm[a, 0] * i_ne + pm[a, 1] * i_ee
+            for b in range(4):
+                p[t, a, b] = pm[a, b] - w * (g0 * pm[0, b] + g1 * pm[1, b])
+    else:
+        for a in range(4):
+            for b in range(4):
+                p[t, a, b] = pm[a, b]
+    return p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+
+
+@njit(cache=True)
+def pursuit_control(un, ue, uv, uh, aim_n, aim_e, wind_n, wind_e, dt, prm):
+    """The lead-pursuit law of ``guidance.planner.baselines`` (the lookahead tail's base law):
+    (accel, bank) that point the next step's ground track from the end of this step at the
+    aim; wings level within the capture radius; the minimum speed, the maximum when the aim
+    is farther than the far distance; the deadbeat bank, clipped."""
+    n1 = un + uv * dt * math.cos(uh) + wind_n * dt
+    e1 = ue + uv * dt * math.sin(uh) + wind_e * dt
+    gn, ge = aim_n - n1, aim_e - e1
+    dist = math.sqrt(gn * gn + ge * ge)
+    want = prm[I_MAX_V] if dist > prm[I_FAR_M] else prm[I_MIN_V]
+    max_a = prm[I_MAX_ACCEL]
+    accel = min(max_a, max(-max_a, (want - uv) / dt))
+    if dist <= prm[I_CAPTURE_M]:
+        return accel, 0.0
+    gn, ge = gn / dist, ge / dist
+    gu = -(gn * wind_n + ge * wind_e)                   # u = -w: the aim taken as still
+    s = -gu + math.sqrt(max(0.0, gu * gu - (wind_n * wind_n + wind_e * wind_e) + uv * uv))
+    desired = math.atan2(-wind_e + s * ge, -wind_n + s * gn)
+    turn = (desired - uh + math.pi) % (2.0 * math.pi) - math.pi      # wrapped to [-pi, pi)
+    rate = turn / dt
+    bank = math.atan(uv * rate / (prm[I_TURN] * GRAVITY_M_S2))
+    max_b = prm[I_MAX_BANK]
+    return accel, min(max_b, max(-max_b, bank))

@@ -82,6 +82,8 @@ class NBOPlanner:
         problem = self.model.problem(belief)
         st = self.settings
         seeds = [self._lattice, self._pursuit_seeds(problem)]
+        if self.model.tail_steps:         # lookahead: the tail's base law, flown from now
+            seeds.append(_base_law(problem, self.model)[None] / self._scale)
         if warm_start is not None:
             seeds.append(np.clip(warm_start / self._scale, -1.0, 1.0)[None])
         x = np.concatenate(seeds)                                 # (n, H, 2) normalised
@@ -97,8 +99,9 @@ class NBOPlanner:
             m = self.model
             done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
                     self._cross[:gens], st.stall_generations, belief.uav, belief.wind_ne_m_s,
-                    problem.nominal_pos, problem.cov0, m.q_mat, m.prm, m.fuel.speed_m_s,
-                    m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
+                    problem.nominal_pos, problem.cov0, m.q_mat, m.q_tail, m.prm,
+                    m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
+                    m.reach_m)
             problem.n_evals += st.population * done
         i = int(np.argmin(fpop))
         xb, fb = self._polish(problem, pop[i].copy(), float(fpop[i]))
@@ -133,7 +136,7 @@ class NBOPlanner:
 
 @njit(cache=True)
 def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_pos, cov0,
-            q_mat, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
+            q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
     """Differential evolution, current-to-best/1/bin, on normalised controls in [-1, 1].
 
     pop (n, H, 2) and fpop (n,) are improved in place over ``r12.shape[0]`` generations;
@@ -163,8 +166,9 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_po
                         x = min(1.0, max(-1.0, x))
                     trial[i, k, j] = x
                     phys[i, k, j] = x * scale[j]
-        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, q_mat, prm, fuel_v, fuel_level,
-                     fuel_banked, unit_pts, n_outer, reach_m, ft, no_traj, no_trace)
+        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, fuel_v,
+                     fuel_level, fuel_banked, unit_pts, n_outer, reach_m, ft, no_traj,
+                     no_trace)
         for i in range(n):
             if ft[i] < fpop[i]:
                 fpop[i] = ft[i]
@@ -206,6 +210,27 @@ def _pursuit(problem: Problem, target: int, accel_frac: float, model: CostModel)
         seq[k, 0], seq[k, 1] = accel_frac, (bank / max_bank if max_bank > 0 else 0.0)
         n, e, v, hd = uav_step(n, e, v, hd, accel_frac * model.max_accel, bank, dt, lo, hi,
                                wind_n, wind_e, turn)
+    return seq
+
+
+def _base_law(problem: Problem, model: CostModel) -> np.ndarray:
+    """Controls (H, 2) of the lookahead tail's base law (``cost.pursuit_control``) flown over
+    the horizon: with it among the seeds, a plan costs at most what the law alone would (the
+    cost improvement of a rollout)."""
+    n, e, v, hd = (float(x) for x in problem.belief.uav)
+    wind_n, wind_e = (float(w) for w in problem.belief.wind_ne_m_s)
+    prm, dt, h = model.prm, model.step_s, model.horizon
+    covs = problem.cov0.copy()
+    f = np.eye(4)
+    f[0, 2] = f[1, 3] = dt
+    seq = np.empty((h, 2))
+    for k in range(h):
+        worst = int(np.argmax(np.trace(covs, axis1=1, axis2=2)))
+        aim = problem.nominal_pos[min(k + 2, h), worst]
+        seq[k] = K.pursuit_control(n, e, v, hd, aim[0], aim[1], wind_n, wind_e, dt, prm)
+        n, e, v, hd = uav_step(n, e, v, hd, seq[k, 0], seq[k, 1], dt, prm[K.I_MIN_V],
+                               prm[K.I_MAX_V], wind_n, wind_e, prm[K.I_TURN])
+        covs = f @ covs @ f.T + model.q_mat       # the aim by the trace as if unseen
     return seq
 
 

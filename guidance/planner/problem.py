@@ -12,6 +12,8 @@ from guidance.models.fuel import FuelTable
 from guidance.models.kinematics import cv_process_noise
 from guidance.planner import cost as K
 
+LAW_FAR_FOOTPRINTS = 4.0       # the lead-pursuit law's full-speed distance, in footprint widths
+
 
 @dataclass(frozen=True)
 class Belief:
@@ -66,6 +68,16 @@ class CostModel:
     n_outer: int
     reach_m: float
     footprint_half_m: tuple = field(default=(0.0, 0.0))  # (along, cross) wings level
+    q_tail: np.ndarray = field(default_factory=lambda: np.zeros((4, 4)))  # a tail step's Q
+
+    @property
+    def tail_steps(self) -> int:
+        """Steps the base law flies past the horizon (lookahead mode; 0: none)."""
+        return int(self.prm[K.I_TAIL_N])
+
+    @property
+    def tail_step_s(self) -> float:
+        return float(self.prm[K.I_TAIL_DT])
 
     @property
     def turn_factor(self) -> float:
@@ -92,10 +104,16 @@ class CostModel:
         prm[K.I_REFF_B] = cam.r_eff_b_m
         prm[K.I_LAMBDA1], prm[K.I_LAMBDA2] = pl.lambda1, pl.lambda2
         prm[K.I_GAMMA] = pl.wtp_gamma
-        prm[K.I_ROBUST] = 1.0 if cfg.mode == "robust" else 0.0
+        prm[K.I_ROBUST] = 1.0 if cfg.expects_detection else 0.0
         prm[K.I_FRAMES] = float(frames_per_step)
         prm[K.I_BANKED_RAD] = fuel.banked_rad
         prm[K.I_TURN] = turn_factor
+        half_along, half_cross = alt * geo.tan_half_h, alt * geo.tan_half_w
+        if cfg.mode == "lookahead":
+            prm[K.I_TAIL_N], prm[K.I_TAIL_DT] = pl.tail_steps, pl.tail_step_s
+            prm[K.I_CAPTURE_M] = half_along                  # as the lead-pursuit baseline's
+            prm[K.I_FAR_M] = LAW_FAR_FOOTPRINTS * 2.0 * half_cross
+            prm[K.I_MAX_ACCEL], prm[K.I_MAX_BANK] = cfg.uav.max_accel_m_s2, cfg.uav.max_bank_rad
         return cls(
             horizon=pl.horizon_steps,
             step_s=pl.step_s,
@@ -108,7 +126,8 @@ class CostModel:
             n_outer=pl.pvis_per_ring,
             reach_m=float(K.visible_reach_m(alt, cfg.uav.max_bank_rad, geo.tan_half_w,
                                             geo.tan_half_h)),
-            footprint_half_m=(alt * geo.tan_half_h, alt * geo.tan_half_w),
+            footprint_half_m=(half_along, half_cross),
+            q_tail=cv_process_noise(pl.tail_step_s, cfg.tracker.accel_noise_var_m2_s4),
         )
 
     @property
@@ -132,6 +151,9 @@ class Problem:
         self.belief = belief
         h, dt = model.horizon, model.step_s
         steps = np.arange(h + 1)[:, None, None] * dt
+        if model.tail_steps:                  # then the tail's steps, past the horizon
+            tail = h * dt + np.arange(1, model.tail_steps + 1) * model.tail_step_s
+            steps = np.concatenate([steps, tail[:, None, None]])
         means = belief.track_means
         # nominal means xi_{k+1} = F xi_k: positions at steps 0..H, (H + 1, n_t, 2)
         self.nominal_pos = np.ascontiguousarray(means[None, :, :2] + steps * means[None, :, 2:])
@@ -160,6 +182,6 @@ class Problem:
         m = self.model
         self.n_evals += controls.shape[0]
         K.batch_cost(controls, self.belief.uav, self.belief.wind_ne_m_s, self.nominal_pos,
-                     self.cov0, m.q_mat, m.prm,
+                     self.cov0, m.q_mat, m.q_tail, m.prm,
                      m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
                      m.reach_m, out, traj, trace)

@@ -72,9 +72,9 @@ class Tracker:
         self.gate_d2 = float(chi2.ppf(cfg.tracker.gate_prob, df=2))
         self.p_detect = cfg.camera.p_detect
         self.clutter_per_frame = cfg.camera.clutter_per_frame
-        self.negative_info = cfg.mode == "robust"
-        # restart a lost track from an ungated detection: robust mode, clutter off
-        self.restart_ungated = cfg.mode == "robust" and cfg.camera.clutter_per_frame == 0.0
+        self.negative_info = cfg.expects_detection
+        # restart a lost track from an ungated detection: robust (and lookahead), clutter off
+        self.restart_ungated = cfg.expects_detection and cfg.camera.clutter_per_frame == 0.0
         self.restart_vel_var = cfg.scenario.init_vel_var_m2_s2
         self.unit_pts = standard_normal_points(cfg.tracker.neg_info_points)
         self.stats = TrackerStats(detections_per_track=[0] * len(self.means))
