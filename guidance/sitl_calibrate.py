@@ -102,7 +102,7 @@ def fly_calibration(cfg: Config, vehicle: str, path: str | Path | None, report: 
         plane.start()
         u = cfg.uav
         plane.takeoff(cfg.scenario.altitude_m,
-                      airspeed_min_m_s=min(sweep.speeds_m_s) - ENVELOPE_MARGIN_M_S,
+                      airspeed_min_m_s=max(1.0, min(sweep.speeds_m_s) - ENVELOPE_MARGIN_M_S),
                       airspeed_max_m_s=max(sweep.speeds_m_s) + ENVELOPE_MARGIN_M_S,
                       cruise_m_s=u.initial_speed_m_s)
         say(f"at {cfg.scenario.altitude_m:g} m; guidance calibrate takes over")
