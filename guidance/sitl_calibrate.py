@@ -39,13 +39,14 @@ ENVELOPE_MARGIN_M_S = 2.0             # ArduPlane's AIRSPEED_MIN / _MAX outside 
 START_ALLOWANCE_S = 60.0              # wall seconds for the programs to start
 
 
-def sweep_of(cfg: Config) -> Sweep:
-    return Sweep.for_config(cfg)
-
-
-def _calibrate_cmd(cfg_path: Path, url: str, report: Path, target_system: int) -> list[str]:
+def _calibrate_cmd(cfg_path: Path, sweep: Sweep, url: str, report: Path,
+                   target_system: int) -> list[str]:
+    """``guidance calibrate`` flying ``sweep`` (given whole: the fit's rows are its speeds)."""
     return python_cmd("guidance", "calibrate", "--mavlink", url, "--config", cfg_path,
-                      "--tlog", report / "calibration.tlog", "--target-system", target_system)
+                      "--tlog", report / "calibration.tlog", "--target-system", target_system,
+                      "--speeds", ",".join(repr(float(v)) for v in sweep.speeds_m_s),
+                      "--banks", ",".join(repr(float(b)) for b in sweep.banks_deg),
+                      "--hold", repr(float(sweep.hold_s)), "--settle", repr(float(sweep.settle_s)))
 
 
 def _wait(proc: subprocess.Popen, backstop_s: float, what: str, log_path: Path,
@@ -64,15 +65,14 @@ def _wait(proc: subprocess.Popen, backstop_s: float, what: str, log_path: Path,
         raise AutopilotRunFailed(f"{what} exited with {proc.returncode}: {tail}")
 
 
-def fly_calibration(cfg: Config, vehicle: str, path: str | Path | None, report: Path, *,
-                    speedup: float, instance: int = 0, progress=None) -> Path:
-    """Fly the sweep (see the module) on ``vehicle``; the calibration's tlog."""
+def fly_calibration(cfg: Config, sweep: Sweep, vehicle: str, path: str | Path | None,
+                    report: Path, *, speedup: float, instance: int = 0, progress=None) -> Path:
+    """Fly ``sweep`` (see the module) on ``vehicle``; the calibration's tlog."""
     if vehicle not in CALIBRATING:
         raise ValueError(f"a calibration flies on {' or '.join(CALIBRATING)}, not {vehicle}")
     report.mkdir(parents=True, exist_ok=True)
     cfg_path = report / "config.yaml"
     cfg_path.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-    sweep = sweep_of(cfg)
     log_path = report / "calibrate.log"
     backstop_s = START_ALLOWANCE_S + 3.0 * sweep.duration_s / speedup
     say = progress or (lambda line: None)
@@ -80,7 +80,8 @@ def fly_calibration(cfg: Config, vehicle: str, path: str | Path | None, report: 
         f"{', '.join(f'{b:g}' for b in sweep.banks_deg)} deg: {sweep.duration_s:g} s of flight")
     if vehicle == "sim":
         port = free_udp_port()
-        cal = subprocess.Popen(_calibrate_cmd(cfg_path, f"udpin:127.0.0.1:{port}", report, 1),
+        cal = subprocess.Popen(_calibrate_cmd(cfg_path, sweep, f"udpin:127.0.0.1:{port}",
+                                              report, 1),
                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                stderr=open(log_path, "wb"), env=child_env())
         sim = subprocess.Popen(
@@ -106,7 +107,7 @@ def fly_calibration(cfg: Config, vehicle: str, path: str | Path | None, report: 
                       airspeed_max_m_s=max(sweep.speeds_m_s) + ENVELOPE_MARGIN_M_S,
                       cruise_m_s=u.initial_speed_m_s)
         say(f"at {cfg.scenario.altitude_m:g} m; guidance calibrate takes over")
-        cal = subprocess.Popen(_calibrate_cmd(cfg_path, plane.daemon_url, report,
+        cal = subprocess.Popen(_calibrate_cmd(cfg_path, sweep, plane.daemon_url, report,
                                               plane.gcs.target_system),
                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                stderr=open(log_path, "wb"), env=child_env())
@@ -127,9 +128,9 @@ def calibrate(cfg: Config, vehicle: str, path: str | Path | None, report: Path, 
     document, also written to ``report/calibration.json``; the table to
     ``report/power.yaml``."""
     t0 = time.monotonic()
-    tlog = fly_calibration(cfg, vehicle, path, report, speedup=speedup, instance=instance,
-                           progress=progress)
-    sweep = sweep_of(cfg)
+    sweep = Sweep.for_config(cfg)
+    tlog = fly_calibration(cfg, sweep, vehicle, path, report, speedup=speedup,
+                           instance=instance, progress=progress)
     doc = fit_logs([str(tlog)], list(sweep.speeds_m_s), max(sweep.banks_deg),
                    report / "power.yaml")
     doc |= {"vehicle": vehicle, "speeds_m_s": list(sweep.speeds_m_s),

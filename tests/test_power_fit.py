@@ -11,6 +11,7 @@ for float (figures of the code before the key existed).
 
 from __future__ import annotations
 
+import json
 import math
 import struct
 
@@ -344,3 +345,19 @@ def test_a_calibration_on_px4_is_refused_in_one_line(tmp_path, capsys):
     assert code == EXIT_BAD_INPUT and "\n" not in err
     assert err.startswith("guidance sitl: --calibrate flies on sim or arduplane")
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_guidance_sitl_calibrate_on_the_bundled_vehicle_gives_back_table_i(tmp_path, capsys):
+    """``guidance sitl --calibrate``: the envelope's sweep (16-25 m/s; 0, 15, 30 deg) flown by
+    the two programs at 25x and fitted on its own rows: every cell Table I's within 1 %."""
+    report = tmp_path / "cal"
+    assert main(["sitl", "--calibrate", "--speedup", "25", "--report", str(report),
+                 "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert doc["speeds_m_s"] == [16.0, 18.25, 20.5, 22.75, 25.0]
+    fitted = read_power_table(report / "power.yaml")
+    table_i = FuelTable.paper()
+    for v, lw, bw in zip(fitted.speed_m_s, fitted.level_w, fitted.banked_w, strict=True):
+        assert lw == pytest.approx(table_i.power_w(v, 0.0), rel=0.01)
+        assert bw == pytest.approx(table_i.power_w(v, math.radians(30.0)), rel=0.01)

@@ -200,8 +200,8 @@ def render_wind_figure(study: WindStudy, outdir: Path, prefix: str = "") -> tupl
                 ax.errorbar(ws, pts[:, 0], yerr=[pts[:, 0] - pts[:, 1], pts[:, 2] - pts[:, 0]],
                             marker="o", ms=5, lw=1.4, capsize=3, color=colours(i % 10),
                             ls="--" if "unaware" in name else "-", label=name)
-            lows = [v for line in ax.lines for v in line.get_ydata() if v > 0]
-            if q == "error_median" and lows and max(lows) / min(lows) > 20:
+            ys = [v for line in ax.lines for v in line.get_ydata() if v > 0]   # and the bars
+            if q == "error_median" and ys and max(ys) / min(ys) > 20:
                 ax.set_yscale("log")            # a lost target costs km, a held one metres
             if q == "observed":
                 ax.set_ylim(0, 100)
