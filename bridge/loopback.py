@@ -43,19 +43,15 @@ class LoopbackBlocked(RuntimeError):
 
 @dataclass(frozen=True)
 class Faults:
-    """What happens to each frame on a wire, drawn independently per frame.
-
-    ``drop``, ``corrupt`` (one byte XORed with a nonzero value), ``duplicate`` (delivered twice)
-    and ``reorder`` (held back and delivered right after the next frame put) are probabilities;
-    ``delay_s`` and ``jitter_s`` (uniform on [0, jitter_s)) are seconds of the net's clock.
-    """
+    """What happens to each frame on a wire, drawn independently per frame: the first four are
+    probabilities, the last two seconds of the net's clock."""
 
     drop: float = 0.0
-    corrupt: float = 0.0
-    duplicate: float = 0.0
-    reorder: float = 0.0
+    corrupt: float = 0.0        # one byte XORed with a nonzero value
+    duplicate: float = 0.0      # delivered twice
+    reorder: float = 0.0        # held back and delivered right after the next frame put
     delay_s: float = 0.0
-    jitter_s: float = 0.0
+    jitter_s: float = 0.0       # uniform on [0, jitter_s), added to the delay
 
     def __post_init__(self):
         for name in ("drop", "corrupt", "duplicate", "reorder"):

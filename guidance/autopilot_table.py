@@ -150,6 +150,22 @@ def _mean(values, of=np.mean) -> float | None:
     return float(of(v)) if v else None
 
 
+# column: (the runs' key, how seeds combine, also of the bundled vehicle's runs as sim_<column>).
+# ``sum`` adds counts; np.mean / max / min are taken over the values that are there.
+COLUMNS = {"error_m": ("error_m_mean", np.mean, True), "energy_wh": ("energy_wh", np.mean, True),
+           "energy_table_wh": ("energy_table_wh", np.mean, False),
+           "roll_err_deg_median": ("roll_err_deg_median", np.mean, False),
+           "roll_err_deg_p90": ("roll_err_deg_p90", np.mean, False),
+           "roll_err_deg_p90_settled": ("roll_err_deg_p90_settled", np.mean, False),
+           "altitude_dev_m_max": ("altitude_dev_m_max", max, False),
+           "airspeed_m_s_min": ("airspeed_m_s_min", min, False),
+           "airspeed_m_s_max": ("airspeed_m_s_max", max, False),
+           "roll_deg_max": ("roll_deg_max", max, False),
+           "late_plans": ("deadline_misses", sum, True), "plans": ("plans", sum, False),
+           "wall_s": ("wall_s", np.mean, True),
+           "speedup_achieved": ("speedup_achieved", np.mean, False)}
+
+
 def aggregate(rows: list[dict]) -> list[dict]:
     """Per case and autopilot: means over seeds, envelope extremes, sums of late plans."""
     out = []
@@ -159,34 +175,18 @@ def aggregate(rows: list[dict]) -> list[dict]:
             rs = [r for r in mine if "failed" not in r]
             if not rs:
                 continue
-            sim = [r["sim"] for r in rs]
-            out.append({
-                "case": case, "vehicle": vehicle, "seeds": sorted(r["seed"] for r in rs),
-                "failed": sorted(r["seed"] for r in mine if "failed" in r),
-                "crashed": sum(bool(r["crashed"]) for r in rs),
-                "error_m": _mean(r["error_m_mean"] for r in rs),
-                "sim_error_m": _mean(r["error_m_mean"] for r in sim),
-                "observed_pct": _mean(_mean_obs(r) for r in rs),
-                "sim_observed_pct": _mean(_mean_obs(r) for r in sim),
-                "lost_at_end": sum(bool(r["lost_at_end"]) for r in rs),
-                "energy_wh": _mean(r["energy_wh"] for r in rs),
-                "energy_table_wh": _mean(r["energy_table_wh"] for r in rs),
-                "sim_energy_wh": _mean(r["energy_wh"] for r in sim),
-                "roll_err_deg_median": _mean(r["roll_err_deg_median"] for r in rs),
-                "roll_err_deg_p90": _mean(r["roll_err_deg_p90"] for r in rs),
-                "roll_err_deg_p90_settled": _mean(r["roll_err_deg_p90_settled"] for r in rs),
-                "altitude_dev_m_max": _mean((r["altitude_dev_m_max"] for r in rs), max),
-                "airspeed_m_s_min": _mean((r["airspeed_m_s_min"] for r in rs), min),
-                "airspeed_m_s_max": _mean((r["airspeed_m_s_max"] for r in rs), max),
-                "roll_deg_max": _mean((r["roll_deg_max"] for r in rs), max),
-                "late_plans": sum(r["deadline_misses"] for r in rs),
-                "plans": sum(r["plans"] for r in rs),
-                "sim_late_plans": sum(r["deadline_misses"] for r in sim),
-                "wall_s": _mean(r["wall_s"] for r in rs),
-                "sim_wall_s": _mean(r["wall_s"] for r in sim),
-                "speedup_achieved": _mean(r["speedup_achieved"] for r in rs),
-                "load_1min_max": max((r.get("load_1min") or 0.0) for r in rs),
-            })
+            row = {"case": case, "vehicle": vehicle, "seeds": sorted(r["seed"] for r in rs),
+                   "failed": sorted(r["seed"] for r in mine if "failed" in r),
+                   "crashed": sum(bool(r["crashed"]) for r in rs),
+                   "lost_at_end": sum(bool(r["lost_at_end"]) for r in rs),
+                   "observed_pct": _mean(_mean_obs(r) for r in rs),
+                   "sim_observed_pct": _mean(_mean_obs(r["sim"]) for r in rs),
+                   "load_1min_max": max((r.get("load_1min") or 0.0) for r in rs)}
+            for column, (key, of, with_sim) in COLUMNS.items():
+                row[column] = _mean((r[key] for r in rs), of)
+                if with_sim:
+                    row[f"sim_{column}"] = _mean((r["sim"][key] for r in rs), of)
+            out.append(row)
     return out
 
 

@@ -38,9 +38,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "the vehicle's link, as from the bundled sim-vehicle")
     p.add_argument("--cue", metavar="FILE", help="initial belief of the targets (sim-vehicle "
                    "--cue-out writes one); default: diffuse around the local origin")
-    argtypes.add_outputs(p, {
-        "--tlog": "write every message received and sent",
-        "--record": "write plans, estimates and counters as JSON at the end"})
     p.add_argument("--wait-cue", type=argtypes.wait_s, metavar="S",
                    help="wait up to S wall seconds for the --cue file to appear (a camera "
                         "process that places the targets writes it), then start")
@@ -48,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot", choices=("ardupilot", "px4"), default="ardupilot",
                    help="profile of the vehicle: its control mode and who holds speed and "
                         "height (default ardupilot, which the bundled sim-vehicle is)")
+    argtypes.add_outputs(p, {
+        "--tlog": "write every message received and sent",
+        "--record": "write plans, estimates and counters as JSON at the end"})
     p.add_argument("--no-set-mode", action="store_true",
                    help="never ask the vehicle for its control mode (switch it by hand)")
     p.add_argument("--plan-deadline", type=argtypes.positive_number, metavar="S",

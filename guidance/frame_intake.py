@@ -77,11 +77,11 @@ def outside_m(points_ne_m: np.ndarray, corners_ne_m: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class FrameGate:
     geometry: CameraGeometry
-    position_tol_m: float = 30.0
-    height_tol_m: float = 30.0
-    footprint_tol_m: float = 2.0
-    footprint_tol_frac: float = 0.02
-    margin_sd: float = 6.0
+    position_tol_m: float = 30.0        # camera against the vehicle's position, horizontal
+    height_tol_m: float = 30.0          # and vertical
+    footprint_tol_m: float = 2.0        # each corner against the pose's own footprint ...
+    footprint_tol_frac: float = 0.02    # ... plus this share of its distance from the camera
+    margin_sd: float = 6.0              # a detection outside the footprint, in its own sigmas
 
     @classmethod
     def for_camera(cls, camera) -> FrameGate:

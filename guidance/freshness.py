@@ -34,10 +34,10 @@ INPUTS = (*POSITION_SOURCES, "attitude", "airspeed", "camera")
 class MaxAges:
     """The age limits in vehicle seconds (the ``daemon`` config section's ``*_max_age_s``)."""
 
-    position_s: float = 1.0
+    position_s: float = 1.0     # either position source
     attitude_s: float = 1.0
     airspeed_s: float = 1.0
-    camera_s: float = 6.0
+    camera_s: float = 6.0       # a camera's pose and frames (it may be slower than telemetry)
 
     @classmethod
     def from_config(cls, daemon_cfg) -> MaxAges:

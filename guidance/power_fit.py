@@ -61,11 +61,11 @@ class FitError(ValueError):
 
 @dataclass(frozen=True)
 class SteadyRule:
-    window_s: float = 4.0
-    airspeed_tol_m_s: float = 0.5
-    roll_tol_deg: float = 2.0
-    climb_tol_m_s: float = 0.5
-    max_gap_s: float = 1.0
+    window_s: float = 4.0           # centred on the sample
+    airspeed_tol_m_s: float = 0.5   # about the window's mean
+    roll_tol_deg: float = 2.0       # likewise
+    climb_tol_m_s: float = 0.5      # about zero
+    max_gap_s: float = 1.0          # between telemetry samples in the window
 
     def describe(self) -> str:
         return (f"steady: over {self.window_s:g} s, airspeed within +-{self.airspeed_tol_m_s:g}"

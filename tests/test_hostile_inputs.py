@@ -38,15 +38,21 @@ LOADERS = {
 }
 
 
-@pytest.mark.parametrize("kind", LOADERS)
-def test_a_file_that_is_not_utf8_is_one_line_naming_file_and_line(tmp_path, kind):
+def _refused(tmp_path, kind: str, content: bytes) -> tuple[type, str, str]:
+    """(the loader's error type, the path, the message) of loading ``content`` as ``kind``."""
     load, error = LOADERS[kind]
     path = tmp_path / f"{kind}.yaml"
-    path.write_bytes(LATIN1)
+    path.write_bytes(content)
     with pytest.raises(error) as exc:
         load(path)
-    assert str(exc.value) == f"{path}: not UTF-8 text (byte 0xe9 on line 3)"
-    print(f"issue 10 case 5: a non-UTF-8 {kind} file -> {error.__name__}: {exc.value}")
+    return error, str(path), str(exc.value)
+
+
+@pytest.mark.parametrize("kind", LOADERS)
+def test_a_file_that_is_not_utf8_is_one_line_naming_file_and_line(tmp_path, kind):
+    error, path, message = _refused(tmp_path, kind, LATIN1)
+    assert message == f"{path}: not UTF-8 text (byte 0xe9 on line 3)"
+    print(f"issue 10 case 5: a non-UTF-8 {kind} file -> {error.__name__}: {message}")
 
 
 DUPLICATES = {      # kind: (text, the second key's line, the key, the first one's line)
@@ -62,14 +68,10 @@ DUPLICATES = {      # kind: (text, the second key's line, the key, the first one
 def test_a_key_given_twice_is_refused_with_its_line(tmp_path, kind):
     """PyYAML keeps the last of two equal keys: a second ``scenario:`` block replaced the first
     (altitude 200 m flown at the default 500 m) without a word."""
-    load, error = LOADERS[kind]
     text, line, key, first = DUPLICATES[kind]
-    path = tmp_path / f"{kind}.yaml"
-    path.write_text(text)
-    with pytest.raises(error) as exc:
-        load(path)
-    assert str(exc.value) == f"{path}: line {line}: key {key!r} given twice (first on line {first})"
-    print(f"issue 10 case 7: a {kind} file with {key!r} twice -> {error.__name__}: {exc.value}")
+    error, path, message = _refused(tmp_path, kind, text.encode())
+    assert message == f"{path}: line {line}: key {key!r} given twice (first on line {first})"
+    print(f"issue 10 case 7: a {kind} file with {key!r} twice -> {error.__name__}: {message}")
 
 
 def test_nested_duplicates_and_merge_keys(tmp_path):

@@ -144,8 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = argtypes.parse_args(build_parser(), argv)
-    if args is None:
+    if (args := argtypes.parse_args(build_parser(), argv)) is None:
         return EXIT_BAD_INPUT
     try:
         return cmd_experiment(args) if args.command == "experiment" else cmd_report(args)

@@ -49,12 +49,12 @@ SURPRISE_INFLATION = 4.0
 @dataclass
 class TrackerStats:
     frames: int = 0
-    rejected_frames: int = 0
+    rejected_frames: int = 0            # refused whole (their detections counted below)
     rejected_detections: int = 0
-    ungated_detections: int = 0
-    surprises: int = 0
-    restarts: int = 0
-    last_rejection: str = ""
+    ungated_detections: int = 0         # in no track's gate
+    surprises: int = 0                  # an "impossible" miss: the track widened (see above)
+    restarts: int = 0                   # a lost track started again at a detection
+    last_rejection: str = ""            # why the last frame was refused
     detections_per_track: list = field(default_factory=list)
 
 
