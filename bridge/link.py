@@ -62,6 +62,9 @@ from bridge.telemetry import decode_heartbeat
 SIGNATURE_REFUSED = "Invalid signature"   # pymavlink's BAD_DATA reason when signing refuses
 REPLY_TO = ("senders", "vehicle")
 MAX_PEERS = 8                    # addresses a listening link answers with reply_to="senders"
+# taken from any system when addressed to ours: a ground station's commands, which the vehicle
+# routes to us with the station's system id
+COMMANDS = ("COMMAND_LONG", "COMMAND_INT")
 PEER_SILENT_S = 5.0              # ... the vehicle's address is held while it talks this often
 
 
@@ -180,7 +183,9 @@ class Link:
 
     ``url``: a pymavlink connection string, given explicitly (never a default port).
     ``source_system``/``source_component``: our ids, 1..255 (component 0 means "all").
-    ``target_system``: if set, messages from other system ids are counted and dropped.
+    ``target_system``: if set, messages from other system ids are counted and dropped, but
+    COMMAND_LONG and COMMAND_INT addressed to our system (a ground station's, routed by the
+    vehicle).
     ``signing``: a ``Signing``; with it, frames are signed (unless it says otherwise) and
     unsigned or badly signed frames are refused as its policy says.
     ``tlog``: a path or binary file; every message received (not BAD_DATA) and sent is
@@ -346,7 +351,8 @@ class Link:
             c.unknown_id += 1
             return False
         self._log(msg)
-        if self.target_system is not None and msg.get_srcSystem() != self.target_system:
+        if self.target_system is not None and msg.get_srcSystem() != self.target_system and \
+                not (mtype in COMMANDS and msg.target_system == self.source_system):
             c.foreign_system += 1
             return False
         if self.drop_not_for_us:

@@ -11,12 +11,17 @@ from dataclasses import dataclass
 
 from bridge.codec import (
     ARDUPLANE_MODE_GUIDED,
+    ARDUPLANE_MODE_LOITER,
+    ARDUPLANE_MODE_RTL,
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_AUTOPILOT_PX4,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_GUIDED_CHANGE_SPEED,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MSG_ID,
+    PX4_AUTO_LOITER,
+    PX4_AUTO_RTL,
+    PX4_MAIN_MODE_AUTO,
     PX4_MAIN_MODE_OFFBOARD,
     TYPE_MASK_ARDUPLANE,
     TYPE_MASK_PX4,
@@ -94,6 +99,9 @@ class AutopilotProfile:
     altitude_command: bool
     prestream_s: float
     stream_outside_mode: bool
+    # MAV_CMD_DO_SET_MODE param1..3 of the autopilot's own modes a lost target or a ROI NONE
+    # hands the vehicle to (``guidance.operator``): "rtl" and "loiter"
+    own_modes: tuple = ()
 
     def in_control_mode(self, hb: Heartbeat) -> bool:
         return (hb.autopilot == self.autopilot
@@ -102,6 +110,11 @@ class AutopilotProfile:
     def set_mode(self, target_system: int, target_component: int):
         return encode_command_long(target_system, target_component, MAV_CMD_DO_SET_MODE,
                                    (self.mode_base, self.mode_custom, self.mode_sub))
+
+    def set_own_mode(self, target_system: int, target_component: int, which: str):
+        """MAV_CMD_DO_SET_MODE for the autopilot's own ``which`` ("rtl", "loiter")."""
+        return encode_command_long(target_system, target_component, MAV_CMD_DO_SET_MODE,
+                                   dict(self.own_modes)[which])
 
     def change_speed(self, target_system: int, target_component: int, airspeed_m_s: float,
                      slew_m_s2: float = 0.0):
@@ -123,15 +136,22 @@ ARDUPILOT = AutopilotProfile(
     mode_base=MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_custom=ARDUPLANE_MODE_GUIDED, mode_sub=0,
     heartbeat_mode=ARDUPLANE_MODE_GUIDED, heartbeat_mode_mask=0xFFFFFFFF,
     speed_height="autopilot", speed_command=MAV_CMD_GUIDED_CHANGE_SPEED, altitude_command=True,
-    prestream_s=0.0, stream_outside_mode=False)
+    prestream_s=0.0, stream_outside_mode=False,
+    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_RTL, 0)),
+               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_LOITER, 0))))
 PX4 = AutopilotProfile(
     "px4", MAV_AUTOPILOT_PX4, TYPE_MASK_PX4,
     mode_base=MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_custom=PX4_MAIN_MODE_OFFBOARD, mode_sub=0,
     heartbeat_mode=PX4_MAIN_MODE_OFFBOARD << 16, heartbeat_mode_mask=0xFF << 16,  # main mode
     speed_height="daemon", speed_command=None, altitude_command=False,
-    prestream_s=1.0, stream_outside_mode=True)
+    prestream_s=1.0, stream_outside_mode=True,
+    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_AUTO, PX4_AUTO_RTL)),
+               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_AUTO,
+                           PX4_AUTO_LOITER))))
 PROFILES = {p.name: p for p in (ARDUPILOT, PX4)}
 CONTROL_MODE_NAME = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
+OWN_MODE_NAME = {("ardupilot", "rtl"): "RTL", ("ardupilot", "loiter"): "LOITER",
+                 ("px4", "rtl"): "Return", ("px4", "loiter"): "Hold"}
 
 # What the daemon asks every vehicle for: streams (Hz, MAV_CMD_SET_MESSAGE_INTERVAL) and
 # messages once (MAV_CMD_REQUEST_MESSAGE)

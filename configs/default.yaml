@@ -117,3 +117,27 @@ fuel:
   table_file: null              # ours: the aircraft's own power table (guidance fit-power
                                 #   writes one; a relative path is from the working
                                 #   directory); null: the paper's Table I
+
+publish:                        # what the daemon shows a ground station (read by guidance
+                                #   --mavlink only)
+  enabled: true                 # ours: false sends neither message, whatever the rates
+  geo_status_hz: 1.0            # ours: the primary track as CAMERA_TRACKING_GEO_STATUS (276)
+  tracks_hz: 1.0                # ours: every track as ADSB_VEHICLE (246), the message that
+                                #   QGroundControl, MAVProxy and Mission Planner draw on
+                                #   their maps; callsign TRK1, TRK1LOST while lost
+
+lost:                           # the lost-target rule (guidance --mavlink)
+  after_s: 60.0                 # ours: lost after this long without a detection (from the
+                                #   mission's start or its ROI if never detected)
+  sigma_m: 200.0                # ours: or, once detected, when its position sigma (sqrt of
+                                #   the trace) is over this
+  action: search                # ours: once every track is lost: search (plan on, today's
+                                #   behaviour), loiter (circle the last estimate until a
+                                #   detection), rtl, or hand_back (the autopilot's own loiter:
+                                #   ArduPlane LOITER, PX4 Hold); STATUSTEXT either way
+
+roi:                            # a ground station's "set ROI here" (MAV_CMD_DO_SET_ROI_LOCATION)
+  sigma_m: 200.0                # ours: the track it sets starts there with this position
+                                #   sigma, velocity 0 with scenario.init_vel_var_m2_s2 (a ROI
+                                #   300 m from a target 1 km off, 4 seeds: first detection
+                                #   8-86 s after it, mean 50 s; 10-104 s, mean 70 s at 100 m)

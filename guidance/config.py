@@ -28,13 +28,12 @@ the origin within the latitudes the flat-earth frame of ``bridge.fields.GeoOrigi
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+from guidance.config_fields import Section, field_, key_path, schema
 from guidance.power_table import PowerTable, read_power_table
 from guidance.yaml_file import ConfigError, read_yaml
 
@@ -48,45 +47,14 @@ MAX_WIND_M_S = 40.0                 # scenario.wind_speed_m_s
 MAX_GUST_SIGMA_M_S = 20.0           # scenario.gust_sigma_m_s
 
 
-def _f(default, *, added: bool = False, lo=None, hi=None, lo_open: bool = False,
-       choices=None, why: str = ""):
-    """A checked field. ``added``: the key came after configurations were first stored, so it
-    is left out of a configuration's identity while at its default (``identity_dict``).
-    ``why``: what a bound stands for, said with it in the error (``a day of vehicle time``)."""
-    return field(default=default, metadata={"lo": lo, "hi": hi, "lo_open": lo_open,
-                                            "choices": choices, "added": added, "why": why})
-
-
-class _Section:
-    """Base of the sections: ``__post_init__`` checks each field, then ``_check_rules``."""
-
-    SECTION: ClassVar[str] = ""                  # the dotted path of the section's keys
-
-    def __post_init__(self):
-        for name, tp, meta in _schema(type(self)):
-            path = _path(self.SECTION, name)
-            value = getattr(self, name)
-            if dataclasses.is_dataclass(tp):
-                if not isinstance(value, tp):
-                    raise ConfigError(f"{path}: must be a {tp.__name__}, got {value!r}")
-                continue
-            checked = _check_value(path, value, tp, meta)
-            if checked is not value:
-                object.__setattr__(self, name, checked)     # an int given for a float key
-        self._check_rules()
-
-    def _check_rules(self) -> None:
-        """Rules that tie several keys together (none by default)."""
-
-
 @dataclass(frozen=True)
-class UavConfig(_Section):
+class UavConfig(Section):
     SECTION: ClassVar[str] = "uav"
-    min_speed_m_s: float = _f(16.0, lo=1.0, hi=MAX_SPEED_M_S)
-    max_speed_m_s: float = _f(25.0, lo=1.0, hi=MAX_SPEED_M_S)
-    max_bank_deg: float = _f(30.0, lo=0.0, hi=60.0)
-    max_accel_m_s2: float = _f(2.0, lo=0.0, lo_open=True, hi=20.0)
-    initial_speed_m_s: float = _f(20.0, lo=1.0, hi=MAX_SPEED_M_S)
+    min_speed_m_s: float = field_(16.0, lo=1.0, hi=MAX_SPEED_M_S)
+    max_speed_m_s: float = field_(25.0, lo=1.0, hi=MAX_SPEED_M_S)
+    max_bank_deg: float = field_(30.0, lo=0.0, hi=60.0)
+    max_accel_m_s2: float = field_(2.0, lo=0.0, lo_open=True, hi=20.0)
+    initial_speed_m_s: float = field_(20.0, lo=1.0, hi=MAX_SPEED_M_S)
 
     @property
     def max_bank_rad(self) -> float:
@@ -105,38 +73,38 @@ class UavConfig(_Section):
 
 
 @dataclass(frozen=True)
-class CameraConfig(_Section):
+class CameraConfig(Section):
     SECTION: ClassVar[str] = "camera"
-    sensor_width_mm: float = _f(5.0, lo=0.0, lo_open=True, hi=100.0)
-    sensor_height_mm: float = _f(3.0, lo=0.0, lo_open=True, hi=100.0)
-    focal_length_mm: float = _f(5.3, lo=0.0, lo_open=True, hi=1000.0)
-    frame_period_s: float = _f(2.0, lo=0.0, lo_open=True, hi=600.0)
-    p_detect: float = _f(1.0, lo=0.0, hi=1.0, lo_open=True)
-    clutter_per_frame: float = _f(0.0, lo=0.0, hi=50.0)
-    range_sigma_frac: float = _f(0.10, lo=0.0, lo_open=True, hi=1.0)
-    angle_sigma_rad: float = _f(0.01, lo=0.0, lo_open=True, hi=1.0)
-    r_eff_b_m: float = _f(10.0, lo=0.0, lo_open=True, hi=1000.0)
+    sensor_width_mm: float = field_(5.0, lo=0.0, lo_open=True, hi=100.0)
+    sensor_height_mm: float = field_(3.0, lo=0.0, lo_open=True, hi=100.0)
+    focal_length_mm: float = field_(5.3, lo=0.0, lo_open=True, hi=1000.0)
+    frame_period_s: float = field_(2.0, lo=0.0, lo_open=True, hi=600.0)
+    p_detect: float = field_(1.0, lo=0.0, hi=1.0, lo_open=True)
+    clutter_per_frame: float = field_(0.0, lo=0.0, hi=50.0)
+    range_sigma_frac: float = field_(0.10, lo=0.0, lo_open=True, hi=1.0)
+    angle_sigma_rad: float = field_(0.01, lo=0.0, lo_open=True, hi=1.0)
+    r_eff_b_m: float = field_(10.0, lo=0.0, lo_open=True, hi=1000.0)
 
 
 @dataclass(frozen=True)
-class ScenarioConfig(_Section):
+class ScenarioConfig(Section):
     SECTION: ClassVar[str] = "scenario"
-    n_targets: int = _f(1, lo=1, hi=8)
-    altitude_m: float = _f(500.0, lo=0.0, lo_open=True, hi=10000.0)
-    duration_s: float = _f(400.0, lo=0.0, lo_open=True, hi=MAX_DURATION_S,
+    n_targets: int = field_(1, lo=1, hi=8)
+    altitude_m: float = field_(500.0, lo=0.0, lo_open=True, hi=10000.0)
+    duration_s: float = field_(400.0, lo=0.0, lo_open=True, hi=MAX_DURATION_S,
                             why="a day of vehicle time")
-    target_speed_m_s: float = _f(10.0, lo=0.0, hi=MAX_SPEED_M_S)
-    target_spawn_radius_m: float = _f(200.0, lo=0.0, hi=10_000.0)
-    heading_spread_deg: float = _f(45.0, lo=0.0, hi=180.0)
-    init_pos_sigma_m: float = _f(10.0, lo=0.0, hi=10_000.0)
-    init_pos_var_m2: float = _f(100.0, lo=0.0, lo_open=True, hi=1e8)           # sd 10 km
-    init_vel_var_m2_s2: float = _f(50.0, lo=0.0, lo_open=True, hi=1e4)         # sd 100 m/s
+    target_speed_m_s: float = field_(10.0, lo=0.0, hi=MAX_SPEED_M_S)
+    target_spawn_radius_m: float = field_(200.0, lo=0.0, hi=10_000.0)
+    heading_spread_deg: float = field_(45.0, lo=0.0, hi=180.0)
+    init_pos_sigma_m: float = field_(10.0, lo=0.0, hi=10_000.0)
+    init_pos_var_m2: float = field_(100.0, lo=0.0, lo_open=True, hi=1e8)           # sd 10 km
+    init_vel_var_m2_s2: float = field_(50.0, lo=0.0, lo_open=True, hi=1e4)         # sd 100 m/s
     # the air mass (guidance.models.wind): a steady wind from a direction (clockwise from
     # north; ``random``: drawn per seed, uniform) and a Gauss-Markov gust of this spread
-    wind_speed_m_s: float = _f(0.0, added=True, lo=0.0, hi=MAX_WIND_M_S,
+    wind_speed_m_s: float = field_(0.0, added=True, lo=0.0, hi=MAX_WIND_M_S,
                                why="hurricane force is 33 m/s")
-    wind_from_deg: float | str = _f(0.0, added=True, lo=0.0, hi=360.0, choices=("random",))
-    gust_sigma_m_s: float = _f(0.0, added=True, lo=0.0, hi=MAX_GUST_SIGMA_M_S)
+    wind_from_deg: float | str = field_(0.0, added=True, lo=0.0, hi=360.0, choices=("random",))
+    gust_sigma_m_s: float = field_(0.0, added=True, lo=0.0, hi=MAX_GUST_SIGMA_M_S)
 
     @property
     def wind_on(self) -> bool:
@@ -145,34 +113,34 @@ class ScenarioConfig(_Section):
 
 
 @dataclass(frozen=True)
-class TrackerConfig(_Section):
+class TrackerConfig(Section):
     SECTION: ClassVar[str] = "tracker"
-    accel_noise_var_m2_s4: float = _f(0.1, lo=0.0, lo_open=True, hi=100.0)
-    gate_prob: float = _f(0.999, lo=0.5, hi=0.999999)
-    neg_info_points: int = _f(256, lo=16, hi=4096)
+    accel_noise_var_m2_s4: float = field_(0.1, lo=0.0, lo_open=True, hi=100.0)
+    gate_prob: float = field_(0.999, lo=0.5, hi=0.999999)
+    neg_info_points: int = field_(256, lo=16, hi=4096)
 
 
 @dataclass(frozen=True)
-class PlannerConfig(_Section):
+class PlannerConfig(Section):
     SECTION: ClassVar[str] = "planner"
-    kind: str = _f("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
+    kind: str = field_("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
                                     "greedy_worst", "straight_level"))
-    step_s: float = _f(2.0, lo=0.0, lo_open=True, hi=60.0)
-    horizon_steps: int = _f(6, lo=1, hi=20)
-    replan_period_s: float = _f(4.0, lo=0.0, lo_open=True)
-    lambda1: float = _f(1.0, lo=0.0, hi=MAX_WEIGHT)
-    lambda2: float = _f(0.0, lo=0.0, hi=MAX_WEIGHT)
-    wtp_gamma: float = _f(250.0, lo=0.0, hi=MAX_WEIGHT)
-    pvis_rings: int = _f(4, lo=1, hi=16)
-    pvis_per_ring: int = _f(8, lo=3, hi=64)
-    seed: int = _f(0, lo=0, hi=2**63 - 1)
+    step_s: float = field_(2.0, lo=0.0, lo_open=True, hi=60.0)
+    horizon_steps: int = field_(6, lo=1, hi=20)
+    replan_period_s: float = field_(4.0, lo=0.0, lo_open=True)
+    lambda1: float = field_(1.0, lo=0.0, hi=MAX_WEIGHT)
+    lambda2: float = field_(0.0, lo=0.0, hi=MAX_WEIGHT)
+    wtp_gamma: float = field_(250.0, lo=0.0, hi=MAX_WEIGHT)
+    pvis_rings: int = field_(4, lo=1, hi=16)
+    pvis_per_ring: int = field_(8, lo=3, hi=64)
+    seed: int = field_(0, lo=0, hi=2**63 - 1)
     # the plan drifts with the wind the planner is given (the world's steady wind in process,
     # the vehicle's WIND in the daemon); false: the paper's still-air plan in any wind
-    wind_aware: bool = _f(True, added=True)
+    wind_aware: bool = field_(True, added=True)
     # lookahead mode: past the horizon the lead-pursuit law flies this many steps more, and
     # the cost counts them (the cost-to-go of a rollout); paper and robust have no tail
-    tail_steps: int = _f(8, added=True, lo=1, hi=30)
-    tail_step_s: float = _f(4.0, added=True, lo=0.5, hi=30.0)
+    tail_steps: int = field_(8, added=True, lo=1, hi=30)
+    tail_step_s: float = field_(4.0, added=True, lo=0.5, hi=30.0)
 
     def _check_rules(self) -> None:
         ratio = self.replan_period_s / self.step_s
@@ -183,14 +151,14 @@ class PlannerConfig(_Section):
 
 
 @dataclass(frozen=True)
-class SimConfig(_Section):
+class SimConfig(Section):
     SECTION: ClassVar[str] = "sim"
-    physics_dt_s: float = _f(2.0, lo=MIN_DT_S, why="1 kHz")
-    vehicle_dt_s: float = _f(0.02, added=True, lo=MIN_DT_S, hi=0.05,
+    physics_dt_s: float = field_(2.0, lo=MIN_DT_S, why="1 kHz")
+    vehicle_dt_s: float = field_(0.02, added=True, lo=MIN_DT_S, hi=0.05,
                              why="1 kHz to 20 Hz")
-    loiter_bank_deg: float = _f(20.0, added=True, lo=0.0, hi=60.0)
-    battery_low_pct: float = _f(20.0, added=True, lo=0.0, hi=100.0)        # 0: no low level
-    battery_critical_pct: float = _f(10.0, added=True, lo=0.0, hi=100.0)   # 0: no failsafe
+    loiter_bank_deg: float = field_(20.0, added=True, lo=0.0, hi=60.0)
+    battery_low_pct: float = field_(20.0, added=True, lo=0.0, hi=100.0)        # 0: no low level
+    battery_critical_pct: float = field_(10.0, added=True, lo=0.0, hi=100.0)   # 0: no failsafe
 
     def _check_rules(self) -> None:
         if self.battery_low_pct and self.battery_low_pct < self.battery_critical_pct:
@@ -200,41 +168,79 @@ class SimConfig(_Section):
 
 
 @dataclass(frozen=True)
-class OriginConfig(_Section):
+class OriginConfig(Section):
     SECTION: ClassVar[str] = "origin"
-    lat_deg: float = _f(39.0, lo=-MAX_ABS_LAT_DEG, hi=MAX_ABS_LAT_DEG,
+    lat_deg: float = field_(39.0, lo=-MAX_ABS_LAT_DEG, hi=MAX_ABS_LAT_DEG,
                         why="where GeoOrigin's flat-earth frame holds")
-    lon_deg: float = _f(-84.0, lo=-180.0, hi=180.0)
-    alt_amsl_m: float = _f(300.0, lo=-500.0, hi=9000.0)
+    lon_deg: float = field_(-84.0, lo=-180.0, hi=180.0)
+    alt_amsl_m: float = field_(300.0, lo=-500.0, hi=9000.0)
 
 
 @dataclass(frozen=True)
-class DaemonConfig(_Section):
+class DaemonConfig(Section):
     SECTION: ClassVar[str] = "daemon"
-    plan_deadline_s: float = _f(0.5, added=True, lo=0.0, lo_open=True, hi=60.0)
+    plan_deadline_s: float = field_(0.5, added=True, lo=0.0, lo_open=True, hi=60.0)
     # the freshness rule (guidance.freshness): vehicle seconds an input may be old and be used
-    position_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
-    attitude_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
-    airspeed_max_age_s: float = _f(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
-    camera_max_age_s: float = _f(6.0, added=True, lo=0.0, lo_open=True, hi=600.0)
+    position_max_age_s: float = field_(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    attitude_max_age_s: float = field_(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    airspeed_max_age_s: float = field_(1.0, added=True, lo=0.0, lo_open=True, hi=60.0)
+    camera_max_age_s: float = field_(6.0, added=True, lo=0.0, lo_open=True, hi=600.0)
     # k of the planner's turn, theta' = theta + k g dt tan(phi) / V: a number fixes it (1: the
     # paper's turn); "fit" plans with the k measured in flight (guidance.turn_fit; 1 until
     # 20 s of turning is seen). The fit is measured and recorded either way.
-    turn_rate_factor: float | str = _f(1.0, added=True, lo=0.3, hi=1.5, choices=("fit",))
+    turn_rate_factor: float | str = field_(1.0, added=True, lo=0.3, hi=1.5, choices=("fit",))
     # plan with the daemon's own wind triangle where the vehicle sends no WIND (it needs the
     # true airspeed: guidance.wind_estimate); it is recorded either way
-    wind_triangle: bool = _f(False, added=True)
+    wind_triangle: bool = field_(False, added=True)
 
 
 @dataclass(frozen=True)
-class FuelConfig(_Section):
+class PublishConfig(Section):
+    """What the daemon shows a ground station (``guidance.operator``): the primary track as
+    CAMERA_TRACKING_GEO_STATUS and every track as ADSB_VEHICLE (what QGroundControl, MAVProxy
+    and Mission Planner draw on their maps); Hz of vehicle time, 0 = not sent."""
+
+    SECTION: ClassVar[str] = "publish"
+    enabled: bool = field_(True, added=True)          # false: neither, whatever the rates
+    geo_status_hz: float = field_(1.0, added=True, lo=0.0, hi=20.0)
+    tracks_hz: float = field_(1.0, added=True, lo=0.0, hi=20.0)
+
+
+@dataclass(frozen=True)
+class LostConfig(Section):
+    """When a track is lost (``guidance.operator.TrackWatch``): no detection for ``after_s``
+    vehicle seconds (from the mission's start or its cue if never detected), or, once
+    detected, a position sigma (sqrt of the trace) over ``sigma_m``. ``action``, once every
+    track is lost: ``search`` (plan on, as ever), ``loiter`` (circle the last estimate until
+    a detection), ``rtl`` or ``hand_back`` (the autopilot's RTL, or its own loiter: ArduPlane
+    LOITER, PX4 Hold; the daemon stops commanding until the vehicle is put back in its
+    control mode or a ROI is set)."""
+
+    SECTION: ClassVar[str] = "lost"
+    after_s: float = field_(60.0, added=True, lo=0.0, lo_open=True, hi=MAX_DURATION_S)
+    sigma_m: float = field_(200.0, added=True, lo=0.0, lo_open=True, hi=1e5)
+    action: str = field_("search", added=True, choices=("search", "loiter", "rtl", "hand_back"))
+
+
+@dataclass(frozen=True)
+class RoiConfig(Section):
+    """A ground station's MAV_CMD_DO_SET_ROI_LOCATION (``guidance.operator``): the track it
+    sets starts at the ROI with this position sigma and velocity 0 with the scenario's
+    ``init_vel_var_m2_s2``."""
+
+    SECTION: ClassVar[str] = "roi"
+    sigma_m: float = field_(200.0, added=True, lo=1.0, hi=1e4)
+
+
+@dataclass(frozen=True)
+class FuelConfig(Section):
     """The aircraft's power curve (``guidance.power_table``; ``guidance fit-power`` writes
     one), read and checked with the configuration; a relative path is from the working
     directory. None: the paper's Table I."""
 
     SECTION: ClassVar[str] = "fuel"
     table: ClassVar[PowerTable | None]           # the file's table, set by the check below
-    table_file: str | None = _f(None, added=True)
+    table_file: str | None = field_(None, added=True)
 
     def _check_rules(self) -> None:
         try:
@@ -245,8 +251,8 @@ class FuelConfig(_Section):
 
 
 @dataclass(frozen=True)
-class Config(_Section):
-    mode: str = _f("robust", choices=("paper", "robust", "lookahead"))
+class Config(Section):
+    mode: str = field_("robust", choices=("paper", "robust", "lookahead"))
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     uav: UavConfig = field(default_factory=UavConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -256,6 +262,9 @@ class Config(_Section):
     origin: OriginConfig = field(default_factory=OriginConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     fuel: FuelConfig = field(default_factory=FuelConfig)
+    publish: PublishConfig = field(default_factory=PublishConfig)
+    lost: LostConfig = field(default_factory=LostConfig)
+    roi: RoiConfig = field(default_factory=RoiConfig)
 
     @property
     def expects_detection(self) -> bool:
@@ -301,11 +310,7 @@ class Config(_Section):
         return dataclasses.asdict(self)
 
 
-# --------------------------------------------------------------------------- checks
-
-def _path(section: str, name: str) -> str:
-    return f"{section}.{name}" if section else str(name)
-
+# --------------------------------------------------------------------------- rules
 
 def _whole(ratio: float) -> bool:
     return abs(ratio - round(ratio)) <= 1e-9
@@ -317,55 +322,6 @@ def _divides(dt_s: float, period_s: float) -> bool:
     return _whole(n) and round(n) >= 1
 
 
-@functools.cache
-def _schema(cls) -> tuple[tuple[str, Any, dict], ...]:
-    """(name, type, limits) of each field of a section class."""
-    hints = typing.get_type_hints(cls)
-    return tuple((f.name, hints[f.name], dict(f.metadata)) for f in dataclasses.fields(cls))
-
-
-def _check_value(path: str, value: Any, tp, meta: dict) -> Any:
-    if type(None) in typing.get_args(tp):                  # ``str | None``: None or a str
-        if value is None:
-            return None
-        tp = next(a for a in typing.get_args(tp) if a is not type(None))
-    if tp == float | str:                   # a number, or one of the words in ``choices``
-        if isinstance(value, str):
-            if value not in meta["choices"]:
-                raise ConfigError(f"{path}: must be one of {', '.join(meta['choices'])} "
-                                  f"or a number, got {value!r}")
-            return value
-        return _check_value(path, value, float, {**meta, "choices": None})
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{path}: must be a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ConfigError(f"{path}: must be finite, got {value!r}")
-    elif tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path}: must be an integer, got {value!r}")
-    elif tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{path}: must be a string, got {value!r}")
-    elif tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{path}: must be true or false, got {value!r}")
-    choices = meta.get("choices")
-    if choices is not None and value not in choices:
-        raise ConfigError(f"{path}: must be one of {', '.join(choices)}, got {value!r}")
-    lo, hi = meta.get("lo"), meta.get("hi")
-    why = f" ({meta['why']})" if meta.get("why") else ""
-    if lo is not None:
-        if meta.get("lo_open") and not value > lo:
-            raise ConfigError(f"{path}: must be > {lo}, got {value}")
-        if not meta.get("lo_open") and not value >= lo:
-            raise ConfigError(f"{path}: must be >= {lo}{why}, got {value}")
-    if hi is not None and not value <= hi:
-        raise ConfigError(f"{path}: must be <= {hi}{why}, got {value}")
-    return value
-
-
 # --------------------------------------------------------------------------- the loader
 
 def _build(cls, data: Any, path: str):
@@ -374,12 +330,12 @@ def _build(cls, data: Any, path: str):
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path or 'config'}: must be a mapping, got {data!r}")
-    types = {name: tp for name, tp, _ in _schema(cls)}
+    types = {name: tp for name, tp, _ in schema(cls)}
     unknown = sorted(set(data) - set(types), key=str)
     if unknown:
-        raise ConfigError(f"{_path(path, unknown[0])}: unknown key "
+        raise ConfigError(f"{key_path(path, unknown[0])}: unknown key "
                           f"(allowed: {', '.join(types)})")
-    return cls(**{name: _build(types[name], value, _path(path, name))
+    return cls(**{name: _build(types[name], value, key_path(path, name))
                   if dataclasses.is_dataclass(types[name]) else value
                   for name, value in data.items()})
 
@@ -411,7 +367,7 @@ def config_key(dotted: Any) -> tuple[str, ...]:
     parts = tuple(dotted.split("."))
     cls = Config
     for depth, part in enumerate(parts):
-        types = {} if cls is None else {name: tp for name, tp, _ in _schema(cls)}
+        types = {} if cls is None else {name: tp for name, tp, _ in schema(cls)}
         if part not in types:
             section = ".".join(parts[:depth]) or "the top level"
             allowed = ", ".join(types) or "none (not a section)"
@@ -420,7 +376,7 @@ def config_key(dotted: Any) -> tuple[str, ...]:
         cls = types[part] if dataclasses.is_dataclass(types[part]) else None
     if cls is not None:
         raise ConfigError(f"{dotted}: is a section; give one of its keys "
-                          f"({', '.join(name for name, _, _ in _schema(cls))})")
+                          f"({', '.join(name for name, _, _ in schema(cls))})")
     return parts
 
 
@@ -438,11 +394,11 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
 
 def identity_dict(cfg: Config) -> dict[str, Any]:
     """``cfg.to_dict()`` without the keys added after configurations were first stored
-    (``_f(added=True)``) while they hold their defaults, and without sections left empty: what
+    (``field_(added=True)``) while they hold their defaults, and without sections left empty: what
     a configuration's identity hashes, so stored experiments keep theirs when a key is added."""
     def walk(obj) -> dict[str, Any]:
         out = {}
-        for name, tp, meta in _schema(type(obj)):
+        for name, tp, meta in schema(type(obj)):
             value = getattr(obj, name)
             if dataclasses.is_dataclass(tp):
                 sub = walk(value)

@@ -181,28 +181,36 @@ class GuidanceController:
         return self.estimate(t_s)
 
     def planner_for(self, frames_per_step: int, height_m: float | None = None,
-                    turn_factor: float = 1.0):
+                    turn_factor: float = 1.0, kind: str | None = None):
         """The planner for ``frames_per_step`` frames a step, a camera ``height_m`` above
         the ground (rounded to whole metres; None: the configured ``scenario.altitude_m``) and
-        the airframe's turn factor (rounded to 0.01; ``guidance.turn_fit``)."""
+        the airframe's turn factor (rounded to 0.01; ``guidance.turn_fit``); of another
+        ``planner.kind`` than the configuration's if ``kind`` says so."""
         h = self.cfg.scenario.altitude_m if height_m is None else float(round(height_m))
         k = round(turn_factor, 2)
-        key = (frames_per_step, h, k)
+        key = (frames_per_step, h, k, kind)
         p = self._planners.get(key)
         if p is None:
-            cfg = self.cfg if h == self.cfg.scenario.altitude_m else \
-                with_overrides(self.cfg, {"scenario.altitude_m": h})
+            over = {} if h == self.cfg.scenario.altitude_m else {"scenario.altitude_m": h}
+            if kind is not None:
+                over["planner.kind"] = kind
+            cfg = with_overrides(self.cfg, over) if over else self.cfg
             p = self._planners[key] = make_planner(cfg, frames_per_step, turn_factor=k)
         return p
 
     def make_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None,
-                  turn_factor: float = 1.0, wind_ne_m_s=None) -> PlanStamp:
+                  turn_factor: float = 1.0, wind_ne_m_s=None, loiter_ne_m=None) -> PlanStamp:
         """Plan at instant ``t_s`` from the UAV state (4,) = (north_m, east_m, speed_m_s,
         heading_rad) at that instant (airspeed, air heading), with the camera at the measured
         ``height_m`` (None: the configured altitude), the airframe's turn factor and the wind
         (2,) to drift in (None, or ``planner.wind_aware`` false: still air); warm-started from
-        the previous plan advanced to now."""
+        the previous plan advanced to now. ``loiter_ne_m`` (north, east): an orbit about that
+        point instead (the vector-field law; a lost target's ``loiter``)."""
         means, covs = self.tracker.predicted(t_s)
+        kind = None
+        if loiter_ne_m is not None:
+            means = np.array([[loiter_ne_m[0], loiter_ne_m[1], 0.0, 0.0]])
+            covs, kind = np.eye(4)[None], "vector_field"
         warm = None
         if self.plan is not None:
             steps = int(round((t_s - self.plan.t_s) / self.step_s))
@@ -211,7 +219,7 @@ class GuidanceController:
         wind = np.zeros(2) if wind_ne_m_s is None or not self.cfg.planner.wind_aware \
             else np.asarray(wind_ne_m_s, float)
         belief = Belief(np.asarray(uav, float), means, covs, wind)
-        result = self.planner_for(fps, height_m, turn_factor).plan(belief, warm)
+        result = self.planner_for(fps, height_m, turn_factor, kind).plan(belief, warm)
         self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
                               belief, warm)
         self.next_plan_s = t_s + self.replan_s

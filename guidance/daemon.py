@@ -21,7 +21,9 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   (``guidance.speed_height``). No open-loop throttle ever goes to an autopilot. It commands
   only while the heartbeat shows the control mode (``guidance.handover``: asks with backoff,
   never fights a pilot who leaves it);
-- HEARTBEAT at 1 Hz (vehicle time while telemetry flows, else wall time), component 191.
+- HEARTBEAT at 1 Hz (vehicle time while telemetry flows, else wall time), component 191;
+- the ground station's side (``guidance.daemon_operator``): the tracks on its map, its ROI
+  commands, and the lost-target rule.
 
 Vehicle time only (``guidance.vehicle_time``): the stamps of the vehicle's autopilot
 (``settings.target_component``; other components' messages, camera ones aside, are ignored and
@@ -50,13 +52,14 @@ from bridge import codec, fields, profiles
 from guidance import daemon_record
 from guidance.command_schedule import CommandSchedule
 from guidance.controller import GuidanceController
+from guidance.daemon_operator import Desk
 from guidance.daemon_settings import DaemonCounters, DaemonSettings
 from guidance.frame_intake import FrameGate, FrameIntake, pose_at
 from guidance.freshness import MaxAges
 from guidance.handover import Handover
 from guidance.mission_start import MissionStart
 from guidance.models.kinematics import uav_step
-from guidance.plan_ledger import PlanLedger
+from guidance.plan_ledger import PlanLedger, plan_row
 from guidance.speed_height import SpeedHeightController
 from guidance.turn_fit import PlanTurn
 from guidance.vehicle_state import FEEDS, VehicleState
@@ -112,6 +115,7 @@ class Daemon:
         self.ledger = PlanLedger(cfg.daemon.plan_deadline_s)
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
         self.events: list = []
+        self.desk = Desk(self)            # the ground station's side: map, ROI, lost rule
 
     @property
     def plans(self) -> list[dict]:
@@ -127,9 +131,8 @@ class Daemon:
         self.hold = False
 
     def warm_up(self) -> None:
-        """Throw-away tracker steps and a plan, so the first real ones are not slowed; then
-        the objects made so far (modules, compiled code) are left out of garbage collection,
-        which keeps its pauses short while planning."""
+        """Throw-away tracker steps and plans, so the first real ones are not slowed; what
+        exists then (modules, compiled code) is left out of garbage collection (short pauses)."""
         self.ctl.warm_up(np.array([0.0, 0.0, self.cfg.uav.initial_speed_m_s, 0.0]))
         gc.collect()
         gc.freeze()
@@ -169,6 +172,9 @@ class Daemon:
     # ---- receiving ----------------------------------------------------------------------
     def _handle(self, msg, from_camera: bool = False) -> None:
         mtype = msg.get_type()
+        if mtype in ("COMMAND_LONG", "COMMAND_INT") and not from_camera and \
+                self.desk.on_command(msg):
+            return                                      # addressed to us: a ground station's
         if mtype not in CAMERA and (from_camera or not self._from_vehicle(msg)):
             return                 # the camera link: frames only; the rest: the autopilot's
         try:
@@ -193,8 +199,7 @@ class Daemon:
             v.feed(mtype, value, self.time.timeline(value.time_boot_s) if mtype in STAMPED
                    else self.clock.now_s)
         elif mtype == "COMMAND_ACK":
-            key = f"{value.command}:{value.result}"
-            self.counters.acks[key] = self.counters.acks.get(key, 0) + 1
+            self.counters.ack(value.command, value.result)
             accepted = value.result == codec.MAV_RESULT_ACCEPTED
             if value.command == codec.MAV_CMD_DO_SET_MODE:
                 self.handover.on_ack(accepted)
@@ -271,6 +276,7 @@ class Daemon:
         else:
             self.ctl.start(t_s, self.time.boot_zero_s)
         self.schedule.start(t_s)
+        self.desk.on_start(t_s)
         self._next_hb_v = t_s
         self._next_status_s = t_s + self.settings.status_every_s
         self._stream_since_s = None
@@ -282,12 +288,8 @@ class Daemon:
     def _on_vehicle_heartbeat(self, hb) -> None:
         first = self._vehicle_hb is None
         self._vehicle_hb = hb
-        if first:
-            log.info("vehicle: type %d, autopilot %d, custom mode %d, %s", hb.mav_type,
-                     hb.autopilot, hb.custom_mode, "armed" if hb.armed else "disarmed")
-            if hb.autopilot != self.profile.autopilot:
-                log.warning("the vehicle's autopilot id is %d, the %s profile expects %d",
-                            hb.autopilot, self.profile.name, self.profile.autopilot)
+        for level, line in daemon_record.first_heartbeat(hb, self.profile) if first else ():
+            log.log(level, line)
         was = self.handover.commanding
         line = self.handover.on_heartbeat(self.clock.now_s or 0.0,
                                           self.profile.in_control_mode(hb))
@@ -317,6 +319,7 @@ class Daemon:
             self.counters.frames_rejected += 1
             log.info("tracker rejected the frame at t=%.2f s: %s", frame.t_s,
                      self.ctl.tracker.stats.last_rejection)
+        self.desk.after_frame(frame.t_s)
 
     # ---- the schedule -------------------------------------------------------------------
     def _service(self) -> None:
@@ -338,6 +341,7 @@ class Daemon:
                 self._maybe_plan(now)
                 self._command(now)
             self._finish_latencies()
+            self.desk.service(now)
             if now >= self._next_status_s:
                 self._status(now)
         if self.silence.fresh:                 # streams asked for before the mission, too
@@ -389,16 +393,11 @@ class Daemon:
         w0 = self.wall()
         plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
                              and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k,
-                             wind_ne_m_s=wind)
+                             wind_ne_m_s=wind, loiter_ne_m=self.desk.loiter_ne_m)
         w1 = self.wall()
         self._send_command(self.schedule.after_plan(t_p, self.time.now(w1)))
-        self.ledger.add({"t_s": t_p, "ms": (w1 - w0) * 1e3,
-                         "wait_ms": None if self.time.rate.last is None
-                         else (w0 - self.time.rate.last[0]) * 1e3,
-                         "frames_per_step": plan.frames_per_step,
-                         "cost": float(plan.result.cost), "evals": int(plan.result.n_evals),
-                         "turn_factor": k,
-                         "uav": uav.tolist(), "controls": plan.controls.tolist()},
+        last = self.time.rate.last
+        self.ledger.add(plan_row(plan, uav, k, w0, w1, None if last is None else last[0]),
                         None, w1)
         self._finish_latencies()
 

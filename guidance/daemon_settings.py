@@ -35,3 +35,7 @@ class DaemonCounters:
     skipped_plans: int = 0
     plans_without_frame: int = 0          # planned after frame_wait_s without that frame
     other_component: dict = field(default_factory=dict)   # component -> messages ignored
+
+    def ack(self, command: int, result: int) -> None:
+        key = f"{command}:{result}"
+        self.acks[key] = self.acks.get(key, 0) + 1

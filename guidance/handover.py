@@ -14,6 +14,10 @@ setpoints at all?). States:
   come first), asking again after ``retry_s``, doubling up to ``retry_max_s``: it never gives
   up while the vehicle has not been flown by it.
 - ``in_control``: the heartbeat shows the mode: the daemon flies.
+- ``released``: the daemon handed the vehicle to the autopilot's own mode itself (a lost
+  target's ``rtl`` / ``hand_back``, a ROI NONE: ``release``); like ``pilot`` it sends nothing
+  and never asks, until the heartbeat shows the mode again or ``resume`` (a new ROI) makes it
+  ask.
 - ``pilot``: the vehicle left the mode after the daemon had it (a pilot, a failsafe), or
   ``set_mode`` is off and it was never in it: the daemon stops commanding (and streaming,
   unless ``stream_outside_mode``: PX4 can only be put back in OFFBOARD while setpoints flow,
@@ -29,7 +33,8 @@ from dataclasses import dataclass, field
 
 from bridge.profiles import CONTROL_MODE_NAME, AutopilotProfile
 
-WAITING, ASKING, IN_CONTROL, PILOT = "waiting", "asking", "in_control", "pilot"
+WAITING, ASKING, IN_CONTROL, PILOT, RELEASED = "waiting", "asking", "in_control", "pilot", \
+    "released"
 
 
 @dataclass
@@ -47,6 +52,7 @@ class Handover:
     exits: int = 0                     # times it left it
     _next_ask_s: float = 0.0
     _backoff_s: float = field(default=0.0, repr=False)
+    _out_since_release: bool = field(default=False, repr=False)
 
     @classmethod
     def for_profile(cls, profile: AutopilotProfile, set_mode: bool = True) -> Handover:
@@ -73,6 +79,10 @@ class Handover:
     def on_heartbeat(self, t_s: float, in_mode: bool) -> str | None:
         """A heartbeat of the vehicle at vehicle time ``t_s``; a log line on a transition."""
         before = self.state
+        if before == RELEASED:            # back in the mode only once seen out of it
+            self._out_since_release |= not in_mode
+            if not (in_mode and self._out_since_release):
+                return None
         if in_mode:
             self.state = IN_CONTROL
             if before != IN_CONTROL:
@@ -104,6 +114,19 @@ class Handover:
         self._next_ask_s = t_s + self._backoff_s
         self._backoff_s = min(2.0 * self._backoff_s, self.retry_max_s)
         return True
+
+    def release(self) -> None:
+        """The daemon hands the vehicle back (it asks for the autopilot's own mode itself);
+        a heartbeat still in the mode, sent before the switch, does not take it back."""
+        self.state = RELEASED
+        self._out_since_release = False
+
+    def resume(self, t_s: float) -> None:
+        """Take the vehicle again (a new ROI): ask for the mode from ``t_s`` on."""
+        if self.state in (RELEASED, PILOT) and self.set_mode:
+            self.state = ASKING
+            self._next_ask_s = t_s + self.prestream_s
+            self._backoff_s = self.retry_s
 
     def on_ack(self, accepted: bool) -> None:
         """The COMMAND_ACK of a mode request; the heartbeat, not the ACK, ends the wait."""

@@ -180,6 +180,11 @@ class VehicleState:
     def on_home(self, home) -> None:
         self.home = home
 
+    def geo_origin(self) -> GeoOrigin:
+        """The origin of the local frame: the vehicle's (GPS_GLOBAL_ORIGIN, else HOME_POSITION),
+        else the configured one."""
+        return self._origin_for_global()[0]
+
     def _origin_for_global(self) -> tuple[GeoOrigin, str]:
         from_vehicle = self.vehicle_origin or self.home
         if from_vehicle is not None:

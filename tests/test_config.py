@@ -357,7 +357,7 @@ RULE_BOUNDED = {                  # keys whose upper bound is a rule tying them 
 
 
 def test_every_number_has_an_upper_bound():
-    from guidance.config import _schema
+    from guidance.config_fields import schema as _schema
 
     unbounded = []
     for section, tp, _ in _schema(Config):
@@ -386,7 +386,8 @@ def test_physics_steps_of_an_in_process_run_are_capped():
 def test_every_origin_the_config_allows_the_geodetic_code_takes():
     """origin.lat_deg: 90 was accepted here and refused by GeoOrigin when the daemon started."""
     from bridge.fields import FieldError, GeoOrigin
-    from guidance.config import OriginConfig, _schema
+    from guidance.config import OriginConfig
+    from guidance.config_fields import schema as _schema
 
     bounds = {name: (meta["lo"], meta["hi"]) for name, _, meta in _schema(OriginConfig)}
     for lat in bounds["lat_deg"]:

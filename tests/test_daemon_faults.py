@@ -36,8 +36,12 @@ SPEEDUP = 20.0
 
 
 def _cfg(duration_s, n_targets=1):
+    # publish off: the map messages (tests/test_operator.py) are more frames on the faulted
+    # wire, and would move which frames each seeded fault hits; these runs keep the wire
+    # their figures were measured on
     return with_overrides(default_config(), {"scenario.duration_s": duration_s,
-                                             "scenario.n_targets": n_targets})
+                                             "scenario.n_targets": n_targets,
+                                             "publish.enabled": False})
 
 
 def _pack(msg, sysid=1, compid=1) -> bytes:

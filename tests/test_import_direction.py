@@ -33,8 +33,8 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # the bottom, shared by all: the models (the physics and the camera Frame), the config (its
     # YAML reader, the power table it loads), the cue (the initial belief: the sim writes it,
     # the daemon reads it) and the command-line value types every entry point uses
-    "shared": (("guidance.models", "guidance.config", "guidance.cue", "guidance.argtypes",
-                "guidance.yaml_file", "guidance.power_table"), ()),
+    "shared": (("guidance.models", "guidance.config", "guidance.config_fields", "guidance.cue",
+                "guidance.argtypes", "guidance.yaml_file", "guidance.power_table"), ()),
     # everything MAVLink
     "bridge": (("bridge",), ("shared",)),
     # the pure core: the tracker and the planner
@@ -48,7 +48,8 @@ LAYERS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                 "guidance.daemon", "guidance.daemon_cli", "guidance.daemon_settings",
                 "guidance.plan_ledger", "guidance.daemon_record", "guidance.frame_intake",
                 "guidance.vehicle_time", "guidance.mission_start", "guidance.calibrate",
-                "guidance.turn_fit", "guidance.wind_estimate"),
+                "guidance.turn_fit", "guidance.wind_estimate", "guidance.operator",
+                "guidance.daemon_operator"),
                ("shared", "bridge", "tracker", "planner")),
     # what runs the others: the in-process mission, SITL runs, benchmarks, experiments, the CLI
     "harness": (("guidance.__main__", "guidance.cli", "guidance.mission",

@@ -83,6 +83,11 @@ class Tracker:
     def n_tracks(self) -> int:
         return len(self.means)
 
+    def set_track(self, i: int, mean: np.ndarray, cov: np.ndarray) -> None:
+        """Track ``i`` starts anew from (mean, cov) at the tracker's time (a ROI)."""
+        self.means[i] = mean
+        self.covs[i] = cov
+
     def predicted(self, t_s: float):
         """Track means and covariances predicted to ``t_s`` (the state is not changed)."""
         f, q = kalman.cv_matrices(t_s - self.t_s, self.accel_var)
