@@ -372,6 +372,21 @@ class Link:
         self._log(msg)
         return True
 
+    def forward(self, msg) -> bool:
+        """Send a message received on another link as it came: its frame's bytes, so the
+        sender's ids, sequence number and signature (if any) are kept, not ours (ArduPilot's
+        routing resends frames so: ``_mavlink_resend_uart``). False, counted, on a socket
+        error."""
+        frame = bytes(msg.get_msgbuf())
+        try:
+            self._conn.write(frame)
+        except OSError:
+            self.counters.send_errors += 1
+            return False
+        self.counters.sent += 1
+        self._log(msg)
+        return True
+
     @property
     def peer_known(self) -> bool:
         """False on a listening UDP link that has chosen no one to answer yet."""

@@ -1,7 +1,7 @@
 """``sim-vehicle``: the bundled simulated fixed-wing vehicle, its targets and camera, over MAVLink.
 
     sim-vehicle --mavlink URL [--config FILE] [--seed N] [--speedup X] [--out URL ...]
-                [--signing-key FILE] [--duration S] [--start any|controller|now]
+                [--signing-key FILE] [--duration S] [--start controller|any|now]
                 [--loiter-bank-deg DEG] [--cue-out FILE] [--record FILE]
 
 ``--config FILE`` (or its older name ``--scenario FILE``) is a configuration YAML
@@ -49,9 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vehicle seconds to fly, 0 = until stopped (default: the scenario's "
                         "duration_s)")
     argtypes.add_signing_key(p, "unsigned and wrongly signed commands are then refused")
-    p.add_argument("--start", choices=("any", "controller", "now"), default="any",
-                   help="start the clock on the first peer heartbeat (any, default), on an "
-                        "onboard controller's, or now")
+    p.add_argument("--start", choices=("controller", "any", "now"), default="controller",
+                   help="start the clock on an onboard controller's heartbeat (the guidance "
+                        "daemon's; controller, default), on any peer's (a ground station's "
+                        "too), or now; until then the telemetry of time 0 streams")
     p.add_argument("--start-timeout", type=argtypes.wait_s, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
     p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",

@@ -15,21 +15,32 @@ core (``sim_vehicle.vehicle``), encode, send. Per tick ``t = i dt`` (``sim.vehic
    ``Autopilot`` goes RTL), the control for the tick (``Autopilot``: the held attitude target,
    the loiter after 3 s without one, or RTL) and the step.
 
-Commands from any output are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG with a COMMAND_ACK
-for every one (REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, SET_MESSAGE_INTERVAL,
-DO_SET_MODE to GUIDED, LOITER or RTL, GUIDED_CHANGE_SPEED, DO_CHANGE_SPEED,
-COMPONENT_ARM_DISARM; COMMAND_INT GUIDED_CHANGE_ALTITUDE; anything else UNSUPPORTED); a
-TIMESYNC request is answered with the vehicle's time, as the autopilots answer it.
-Ground-station handshakes: PARAM_REQUEST_LIST / _READ / PARAM_SET are answered from a small
-read-only parameter table, the mission protocol with an empty mission
-(``sim_vehicle.handshakes``). A field that is NaN or out
-of range (``bridge.fields.FieldError``) drops its message and is counted; with a signing key,
-the links drop and count unsigned and badly signed frames, and share one signing state
-(``bridge.signing.SigningSession``): a signed frame heard on one link is a replay on all.
+Routing, as ArduPilot routes (``sim_vehicle.routing``): every message heard is first sent on,
+as it came, to the other links its target was heard on (a broadcast to all of them), so a
+ground station on ``--out`` reaches the daemon on the primary link and hears its messages; the
+vehicle handles only what is addressed to it (system 1, component 0, 1 or the camera's 100).
+Commands addressed to it from any link are obeyed: SET_ATTITUDE_TARGET, and COMMAND_LONG /
+COMMAND_INT with a COMMAND_ACK for every one (``sim_vehicle.vehicle_commands``); a TIMESYNC
+request is answered with the vehicle's time, as the autopilots answer it. Ground-station
+handshakes (``sim_vehicle.handshakes``): PARAM_REQUEST_LIST / _READ / PARAM_SET are answered
+from a small read-only parameter table, the mission protocol with an empty mission, MAVLink
+FTP (FILE_TRANSFER_PROTOCOL) as a file system with no files. A field that is NaN or out of
+range (``bridge.fields.FieldError``), or an FTP request that does not parse, drops its
+message and is counted; with a signing key, the links drop and count unsigned and badly signed
+frames, and share one signing state (``bridge.signing.SigningSession``): a signed frame heard
+on one link is a replay on all. Forwarded frames keep their signature, as ArduPilot's do.
 
-Start: with ``start="any"`` (the default) vehicle time stands at 0 until a peer's HEARTBEAT
-arrives (a daemon or a ground station), so a slow-starting daemon does not miss the start of
-the mission; ``"controller"`` waits for an onboard controller; ``"now"`` starts at once.
+Start: with ``start="controller"`` (the default) vehicle time stands at 0 until an onboard
+controller's HEARTBEAT arrives (the guidance daemon's), so a slow-starting daemon does not
+miss the start of the mission; ``"any"`` starts on any peer's heartbeat (a ground station's
+too); ``"now"`` starts at once. While it waits, its heartbeat says disarmed and STANDBY (as
+ArduPilot's on the ground) and a STATUSTEXT every ``WAIT_TEXT_EVERY_S`` says what it waits
+for; a link on which a peer was heard (a ground station that connects first) gets the whole
+telemetry at its rates in wall seconds (the state at time 0, time_boot_ms 0), a link that
+heard no one only the heartbeat, every ``WAIT_HEARTBEAT_S``. A controller that listens for the
+vehicle (the daemon does) thus hears it, answers and starts the clock, without first being
+handed a clock that stands at 0 (the daemon would then wait for vehicle time to move before
+its next heartbeat).
 Pacing: tick ``i`` is due at ``wall0 + i dt / speedup``; a loop that falls more than
 ``MAX_LAG_S`` of wall time behind (the process was paused or starved) re-anchors instead of
 racing to catch up, and counts a stall.
@@ -45,32 +56,23 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from bridge import codec, detections, fields, profiles
+from bridge import codec, detections, fields, ftp, profiles
 from bridge.link import Link
 from bridge.signing import SigningSession
 from guidance.config import Config
-from sim_vehicle import handshakes, streams
-from sim_vehicle.streams import (
-    DEFAULT_PERIOD_US,
-    FIRST_STREAMS,
-    LATER_STREAMS,
-    STREAMS_BY_ID,
-    StreamRates,
-)
-from sim_vehicle.vehicle import CRITICAL, GUIDED, LOITER, RTL, Autopilot, SimWorld
+from sim_vehicle import handshakes, streams, vehicle_commands
+from sim_vehicle.routing import Router, targets
+from sim_vehicle.streams import DEFAULT_PERIOD_US, FIRST_STREAMS, LATER_STREAMS, StreamRates
+from sim_vehicle.vehicle import CRITICAL, LOITER, RTL, Autopilot, SimWorld
 
 log = logging.getLogger("sim-vehicle")
 
 SYSID = 1
 MAX_LAG_S = 0.05
-WAIT_HEARTBEAT_S = 0.5                 # heartbeat period (wall) while waiting to start
+WAIT_HEARTBEAT_S = 0.5                 # heartbeat period (wall) while waiting, on a silent link
+WAIT_TEXT_EVERY_S = 5.0                # wall seconds between the STATUSTEXTs while waiting
 RECORD_PATH_EVERY_S = 0.5              # the UAV path in the record: every 0.5 s
-# common.xml numbers the codec does not name
-MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-FIRMWARE_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255     # 0.1.0 official
-CAPABILITIES = (codec.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | codec.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET)
+OUR_COMPONENTS = (codec.MAV_COMP_ID_AUTOPILOT1, codec.MAV_COMP_ID_CAMERA)
 
 
 class StartTimeout(TimeoutError):
@@ -81,7 +83,7 @@ class StartTimeout(TimeoutError):
 class SimSettings:
     speedup: float = 1.0
     duration_s: float | None = None          # vehicle seconds; None: until stopped
-    start: str = "any"                       # any | controller | now
+    start: str = "controller"                # controller | any | now
     start_timeout_s: float | None = None     # wall seconds to wait for a peer; None: forever
     attitude_timeout_s: float = 3.0
     progress_every_s: float = 50.0           # vehicle seconds between progress lines
@@ -158,7 +160,12 @@ class SimServer:
                 self.cameras.append(Link(u, source_system=SYSID,
                                          source_component=codec.MAV_COMP_ID_CAMERA,
                                          signing=session and session.signing()))
+        for link in self.links:             # what is addressed to others is routed, not dropped
+            link.drop_not_for_us = False
         self.rates = {link: StreamRates() for link in self.links}   # each link's own schedule
+        self.router = Router(len(self.links), SYSID, OUR_COMPONENTS)
+        self._index = {link: i for i, link in enumerate(self.links)}
+        self._waiting = False
         if not self.cameras:
             log.warning("no outgoing URL: camera frames go out as the autopilot component")
 
@@ -200,24 +207,36 @@ class SimServer:
                  w.frames)
 
     def _wait_for_start(self) -> None:
+        """Stream the telemetry of time 0 on wall time until the start (see the module)."""
         mode = self.settings.start
         if mode == "now":
             return
         log.info("waiting for %s heartbeat before starting the clock",
                  "an onboard controller's" if mode == "controller" else "a peer's")
         limit = self.settings.start_timeout_s
-        give_up = None if limit is None else self.clock() + limit
-        next_hb = self.clock()
-        while not self._stop:
+        wait0 = self.clock()
+        give_up = math.inf if limit is None else wait0 + limit
+        next_text = next_hb = wait0
+        k = 0
+        self._waiting = True
+        while not self._stop and not self._ready_to_start(mode):
             now = self.clock()
-            if now >= next_hb:
-                self._send_heartbeats()
-                next_hb = now + WAIT_HEARTBEAT_S
-            if give_up is not None and now >= give_up:
+            if now >= give_up:
                 raise StartTimeout(f"no peer heartbeat within {limit:g} s")
-            if self._ready_to_start(mode):
-                return
-            self._wait_until(min(next_hb, give_up or next_hb))
+            heard = [link for i, link in enumerate(self.links) if self.router.heard_on(i)]
+            self._send_due(FIRST_STREAMS + LATER_STREAMS, round((now - wait0) * 1e6), 0.0,
+                           heard)
+            if now >= next_hb:                  # the links that heard no one: heartbeats
+                self._send_heartbeats([link for link in self.links if link not in heard])
+                next_hb = now + WAIT_HEARTBEAT_S
+            if now >= next_text:
+                self._send_all([streams.waiting_text(mode)])
+                next_text = now + WAIT_TEXT_EVERY_S
+            k += 1
+            self._wait_until(min(wait0 + k * self.world.dt_s, give_up))
+        self._waiting = False
+        for rates in self.rates.values():       # vehicle time starts at 0: all due again
+            rates.restart()
 
     def _ready_to_start(self, mode: str) -> bool:
         if mode == "any":
@@ -297,12 +316,12 @@ class SimServer:
                                                 "Battery failsafe: mode RTL"))
         self._send_all(msgs)
 
-    def _send_due(self, names, tick_us: int, t: float) -> None:
-        """Each stream due on a link's schedule, to that link (built once a tick); the camera's
-        heartbeat with the primary link's."""
+    def _send_due(self, names, tick_us: int, t: float, links: list | None = None) -> None:
+        """Each stream due on a link's schedule, to that link (built once a tick; ``links``:
+        these only, else all); the camera's heartbeat with the primary link's."""
         for name in names:
             msgs = None
-            for link in self.links:
+            for link in self.links if links is None else links:
                 if not self.rates[link].due(name, tick_us):
                     continue
                 msgs = msgs or self._telemetry(name, t)
@@ -313,11 +332,15 @@ class SimServer:
 
     def _telemetry(self, name: str, t: float) -> list:
         return streams.telemetry(name, self.world, self.origin, self.autopilot.mode,
-                                 self._throttle, t, self.autopilot.battery_level)
+                                 self._throttle, t, self.autopilot.battery_level, self._waiting)
 
-    def _send_heartbeats(self) -> None:
-        self._send_all([streams.heartbeat(self.autopilot.mode)])
-        if self.cameras:
+    def _send_heartbeats(self, links: list | None = None) -> None:
+        """The heartbeat on ``links`` (all), the camera's with the primary link's."""
+        links = self.links if links is None else links
+        hb = streams.heartbeat(self.autopilot.mode, self._waiting)
+        for link in links:
+            link.send(hb)
+        if self.cameras and self.links[0] in links:
             self._send_camera([streams.camera_heartbeat()])
 
     def _send_all(self, msgs: list) -> None:
@@ -333,108 +356,71 @@ class SimServer:
     # ---- what comes in ------------------------------------------------------------------
     def _handle(self, msg, link: Link) -> None:
         mtype = msg.get_type()
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        route = self.router.route(self._index[link], src, mtype, *targets(msg))
+        for i in route.forward:
+            self.links[i].forward(msg)
+        if not route.local:
+            return
         try:
             value = codec.decode(msg)
+            if mtype == "FILE_TRANSFER_PROTOCOL":
+                value = ftp.decode_ftp(msg)
         except fields.FieldError as e:
             _bump(self.counters.rejected_fields, mtype)
             n = self.counters.rejected_fields[mtype]
             if n <= 3 or n % 100 == 0:
                 log.info("rejected %s (%d so far): %s", mtype, n, e)
             return
-        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        for_autopilot = getattr(msg, "target_component", 0) in (0, codec.MAV_COMP_ID_AUTOPILOT1)
         if mtype == "HEARTBEAT":
             key = (*src, value.mav_type)
             if key not in self._peers:
                 self._peers.add(key)
                 log.info("heard system %d component %d (type %d)", *key)
+        elif not for_autopilot:                  # for our camera, which takes nothing
+            _bump(self.counters.ignored, mtype)
         elif mtype == "SET_ATTITUDE_TARGET":
-            if value.target_component not in (0, codec.MAV_COMP_ID_AUTOPILOT1):
-                _bump(self.counters.ignored, mtype)
-                return
             axes = profiles.arduplane_axes(value.type_mask)
             self.autopilot.on_target(self.world.t_s, value.roll_rad, axes.roll, axes.throttle)
         elif mtype == "TIMESYNC" and value.tc1_s is None:       # a request: its time back
             link.send(codec.encode_timesync(max(self.world.t_s, 1e-9), value.ts1_s))
-        elif mtype == "COMMAND_LONG":
-            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
-                self._command(value, src, link)
-        elif mtype == "COMMAND_INT":
-            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1):
-                self._command_int(value, src, link)
+        elif mtype in ("COMMAND_LONG", "COMMAND_INT"):
+            self._command(mtype, value, src, link)
         elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             _bump(self.counters.handshakes, mtype)
             self._reply(link, handshakes.param_replies(msg, mtype, self.params))
         elif mtype == "REQUEST_DATA_STREAM":              # no answer, as ArduPilot gives none
-            if value.target_component in (0, codec.MAV_COMP_ID_AUTOPILOT1) and \
-                    self.rates[link].set_data_stream(value.stream_id, value.rate_hz, value.start):
+            if self.rates[link].set_data_stream(value.stream_id, value.rate_hz, value.start):
                 _bump(self.counters.handshakes, mtype)
             else:
                 _bump(self.counters.ignored, mtype)
         elif mtype in ("MISSION_REQUEST_LIST", "MISSION_COUNT", "MISSION_CLEAR_ALL"):
             _bump(self.counters.handshakes, mtype)
             self._reply(link, handshakes.mission_replies(msg, mtype, src))
+        elif mtype == "FILE_TRANSFER_PROTOCOL":
+            _bump(self.counters.handshakes, mtype)
+            answer = handshakes.ftp_reply(value)
+            if answer is not None:
+                link.send(ftp.encode_ftp(answer, *src))
         else:
             _bump(self.counters.ignored, mtype)
 
-    def _command(self, cmd: codec.CommandLong, src: tuple[int, int], link: Link) -> None:
+    def _command(self, mtype: str, cmd, src: tuple[int, int], link: Link) -> None:
+        """COMMAND_LONG or COMMAND_INT: obeyed, acknowledged to its sender, then any reply."""
         _bump(self.counters.commands, cmd.command)
-        p = cmd.params
-        res = codec.MAV_RESULT_UNSUPPORTED
+        w, ap = self.world, self.autopilot
         extra: list = []
-        if cmd.command in (codec.MAV_CMD_REQUEST_MESSAGE, MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            msg_id = (codec.MSG_ID["AUTOPILOT_VERSION"]
-                      if cmd.command == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else _int(p[0]))
-            if msg_id == codec.MSG_ID["AUTOPILOT_VERSION"]:
-                extra = [codec.encode_autopilot_version(CAPABILITIES, FIRMWARE_VERSION,
-                                                        uid=0x5F17_0000 + self.seed)]
-                res = codec.MAV_RESULT_ACCEPTED
-            elif msg_id in STREAMS_BY_ID:
-                extra = self._telemetry(STREAMS_BY_ID[msg_id], self.world.t_s)
-                res = codec.MAV_RESULT_ACCEPTED
-        elif cmd.command == codec.MAV_CMD_SET_MESSAGE_INTERVAL:
-            name, interval_us = STREAMS_BY_ID.get(_int(p[0])), p[1]
-            if name is not None and math.isfinite(interval_us):
-                self.rates[link].set_interval(name, interval_us)     # this link's rate only
-                res = codec.MAV_RESULT_ACCEPTED
-        elif cmd.command == codec.MAV_CMD_DO_SET_MODE:
-            mode = {codec.ARDUPLANE_MODE_GUIDED: GUIDED, codec.ARDUPLANE_MODE_LOITER: LOITER,
-                    codec.ARDUPLANE_MODE_RTL: RTL}.get(_int(p[1]))
-            if mode is not None and _int(p[0]) & codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                if mode != self.autopilot.mode:
-                    log.info("t=%.2f s: mode %s", self.world.t_s, mode)
-                if mode == RTL:
-                    self.autopilot.enter_rtl()
-                self.autopilot.mode = mode
-                if mode == GUIDED:
-                    self.autopilot.last_target_s = self.world.t_s
-                res = codec.MAV_RESULT_ACCEPTED
-            else:
-                res = codec.MAV_RESULT_DENIED
-        elif cmd.command in (codec.MAV_CMD_GUIDED_CHANGE_SPEED, codec.MAV_CMD_DO_CHANGE_SPEED):
-            slew = p[2] if cmd.command == codec.MAV_CMD_GUIDED_CHANGE_SPEED else 0.0
-            ok = math.isfinite(p[1]) and self.autopilot.set_speed(p[1], slew)
-            res = codec.MAV_RESULT_ACCEPTED if ok else codec.MAV_RESULT_DENIED
-        elif cmd.command == MAV_CMD_COMPONENT_ARM_DISARM:
-            res = codec.MAV_RESULT_ACCEPTED if p[0] == 1 else codec.MAV_RESULT_DENIED  # flying
+        if mtype == "COMMAND_LONG":
+            res, extra = vehicle_commands.command_long(
+                cmd, ap, w.t_s, self.rates[link], lambda name: self._telemetry(name, w.t_s),
+                uid=0x5F17_0000 + self.seed)
+        else:
+            res = vehicle_commands.command_int(cmd, ap, w.t_s, w.altitude_m)
         link.send(codec.encode_command_ack(cmd.command, res, target_system=src[0],
                                            target_component=src[1]))
         for m in extra:
             link.send(m)
-
-    def _command_int(self, cmd: codec.CommandInt, src: tuple[int, int], link: Link) -> None:
-        """COMMAND_INT: MAV_CMD_GUIDED_CHANGE_ALTITUDE (above home); anything else UNSUPPORTED."""
-        _bump(self.counters.commands, cmd.command)
-        res = codec.MAV_RESULT_UNSUPPORTED
-        if cmd.command == codec.MAV_CMD_GUIDED_CHANGE_ALTITUDE:
-            ok = cmd.frame == codec.MAV_FRAME_GLOBAL_RELATIVE_ALT \
-                and self.autopilot.set_altitude(cmd.z)
-            if not ok:
-                log.info("t=%.2f s: refused CHANGE_ALTITUDE to %.1f m (frame %d): this sim "
-                         "flies at %.1f m above home, in GUIDED", self.world.t_s, cmd.z,
-                         cmd.frame, self.world.altitude_m)
-            res = codec.MAV_RESULT_ACCEPTED if ok else codec.MAV_RESULT_DENIED
-        link.send(codec.encode_command_ack(cmd.command, res, target_system=src[0],
-                                           target_component=src[1]))
 
     @staticmethod
     def _reply(link: Link, msgs: list) -> None:
@@ -456,6 +442,7 @@ class SimServer:
             "rejected_fields": c.rejected_fields,
             "commands": {str(k): v for k, v in c.commands.items()},
             "handshakes": c.handshakes, "ignored": c.ignored,
+            "routing": asdict(self.router.counters),
             "links": [link.counters.snapshot() for link in self.links],
             "signing": [None if (s := link.signing_counters()) is None else asdict(s)
                         for link in self.links],
@@ -472,10 +459,6 @@ class SimServer:
 def _outgoing(url: str) -> bool:
     """URLs that connect out (a second socket of ours can send on them as another component)."""
     return url.startswith(("udpout:", "tcp:", "udpbcast:"))
-
-
-def _int(x: float) -> int:
-    return int(x) if math.isfinite(x) else -1
 
 
 def _uav_list(u) -> list[float]:

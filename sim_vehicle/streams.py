@@ -6,8 +6,9 @@ has its own schedule (``StreamRates``), as ArduPilot keeps one per MAVLink chann
 the rates of the link it asked on only, with MAV_CMD_SET_MESSAGE_INTERVAL (one message) or
 REQUEST_DATA_STREAM (ArduPlane's groups, ``DATA_STREAMS``), so a ground station on ``--out`` that
 turns a stream off turns it off for itself, not for the daemon. The heartbeats say what an
-ArduPlane in GUIDED (or LOITER, or RTL) says, and the camera component's what a MAVLink camera
-says.
+ArduPlane in GUIDED (or LOITER, or RTL) says (armed and ACTIVE; disarmed and STANDBY while the
+clock waits to start, with ``waiting_text`` now and then), and the camera component's what a
+MAVLink camera says.
 
 SYS_STATUS says which sensors and controls the sim has (``SENSORS``: all present, enabled and
 healthy, the battery unhealthy once low, as ArduPilot clears it on a battery failsafe), and
@@ -27,6 +28,7 @@ from __future__ import annotations
 import math
 
 from bridge import codec, fields
+from bridge.dialect import fovtrack
 from guidance.models.wind import wind_from
 from sim_vehicle.vehicle import CRITICAL, GUIDED, LOW, OK, RTL, SimWorld
 
@@ -104,6 +106,11 @@ class StreamRates:
                                     if start and rate_hz > 0 else None)
         return True
 
+    def restart(self) -> None:
+        """Every stream due at once, on a clock that starts again at 0 (the vehicle's, after
+        the wait on wall time); the periods stay as the link asked."""
+        self.next_due_us = {name: 0 for name in DEFAULT_PERIOD_US}
+
     def due(self, name: str, tick_us: int) -> bool:
         """True if ``name`` is due at ``tick_us`` (then its next time is set): on the grid of
         its period, or a period from now after a late tick."""
@@ -116,16 +123,18 @@ class StreamRates:
 
 
 def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
-              throttle_norm: float, t: float, battery_level: str = OK) -> list:
+              throttle_norm: float, t: float, battery_level: str = OK,
+              waiting: bool = False) -> list:
     """The messages of stream ``name`` at vehicle time ``t``: the world's state, the autopilot's
-    ``mode`` (HEARTBEAT), the throttle VFR_HUD reports and the battery's level."""
+    ``mode`` (HEARTBEAT), the throttle VFR_HUD reports and the battery's level; ``waiting``:
+    the clock has not started (the heartbeat says STANDBY)."""
     u = w.uav
     alt_amsl = origin.alt_amsl_m + w.altitude_m
     vn, ve = w.ground_velocity_ne_m_s                      # v = V (cos, sin)(theta) + wind
     hdg_deg = math.degrees(u.heading_rad) % 360.0          # the body's yaw, not the course
     b = w.battery
     if name == "HEARTBEAT":
-        return [heartbeat(mode)]
+        return [heartbeat(mode, waiting)]
     if name == "ATTITUDE":
         yaw_rate = 9.80665 * math.tan(u.bank_rad) / u.speed_m_s      # g tan(phi) / V
         return [codec.encode_attitude(t, u.bank_rad, 0.0, u.heading_rad, 0.0, 0.0,
@@ -159,14 +168,27 @@ def telemetry(name: str, w: SimWorld, origin: fields.GeoOrigin, mode: str,
     raise KeyError(name)
 
 
-def heartbeat(mode: str):
-    """The vehicle's HEARTBEAT: a fixed wing ArduPlane, armed, in GUIDED, LOITER or RTL."""
+def heartbeat(mode: str, waiting: bool = False):
+    """The vehicle's HEARTBEAT: a fixed wing ArduPlane in GUIDED, LOITER or RTL; armed and
+    ACTIVE, or while its clock waits to start disarmed and STANDBY, as ArduPilot on the ground
+    (a ground station that connects first then reads the parameters before it sees the arming:
+    MAVProxy checks ARMING_CHECK then)."""
     custom = codec.ARDUPLANE_MODE_GUIDED if mode == GUIDED else \
         codec.ARDUPLANE_MODE_RTL if mode == RTL else codec.ARDUPLANE_MODE_LOITER
-    base = (codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | codec.MAV_MODE_FLAG_SAFETY_ARMED
-            | codec.MAV_MODE_FLAG_GUIDED_ENABLED)
+    base = codec.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | codec.MAV_MODE_FLAG_GUIDED_ENABLED
+    if not waiting:
+        base |= codec.MAV_MODE_FLAG_SAFETY_ARMED
     return codec.encode_heartbeat(codec.MAV_TYPE_FIXED_WING,
-                                  codec.MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom)
+                                  codec.MAV_AUTOPILOT_ARDUPILOTMEGA, base, custom,
+                                  fovtrack.MAV_STATE_STANDBY if waiting else
+                                  codec.MAV_STATE_ACTIVE)
+
+
+def waiting_text(start: str):
+    """The STATUSTEXT (INFO) a ground station sees while the clock waits for ``start``."""
+    who = "an onboard controller" if start == "controller" else "a peer"
+    return codec.encode_statustext(fovtrack.MAV_SEVERITY_INFO,
+                                   f"Clock waits for {who}'s heartbeat")
 
 
 def camera_heartbeat():

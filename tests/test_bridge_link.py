@@ -345,3 +345,27 @@ def test_tlog_readable_by_pymavlink(links, tmp_path):
                          text=True, timeout=30, env=os.environ | {"MAVLINK20": "1"})
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["HEARTBEAT", "HEARTBEAT", "SET_ATTITUDE_TARGET"]
+
+
+# ---- forwarding -----------------------------------------------------------------------------
+def test_forward_resends_the_frame_as_it_came_signature_and_all(links):
+    """A relay (the sim vehicle) forwards a signed command heard on one link to another: the
+    receiver gets the sender's ids, sequence and signature, and accepts it with the key."""
+    p_in, p_out = free_udp_port(), free_udp_port()
+    relay_in = links(f"udpin:{LOCALHOST}:{p_in}", source_system=1, source_component=1,
+                     signing=Signing(KEY), drop_not_for_us=False)
+    relay_out = links(f"udpout:{LOCALHOST}:{p_out}", source_system=1, source_component=1,
+                      signing=Signing(KEY))
+    gcs = links(f"udpout:{LOCALHOST}:{p_in}", source_system=255, source_component=190,
+                signing=Signing(KEY))
+    daemon = links(f"udpin:{LOCALHOST}:{p_out}", source_system=1, source_component=191,
+                   signing=Signing(KEY))
+    for _ in range(3):                                  # the sender's sequence moves on
+        gcs.send(codec.encode_command_long(1, 191, 195, (1.0, 2.0)))
+    heard = wait_for(relay_in, is_type("COMMAND_LONG"))
+    assert relay_out.forward(heard) and relay_out.counters.sent == 1
+    got = wait_for(daemon, is_type("COMMAND_LONG"))
+    assert bytes(got.get_msgbuf()) == bytes(heard.get_msgbuf())
+    assert (got.get_srcSystem(), got.get_srcComponent(), got.get_seq()) == (255, 190, 0)
+    assert got.get_signed() and got.get_link_id() == heard.get_link_id()
+    assert daemon.signing_counters().rejected == 0

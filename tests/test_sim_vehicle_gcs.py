@@ -28,9 +28,15 @@ m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255,
                                source_component=190, dialect="common")
 out = {}
 hb = m.wait_heartbeat(timeout=20)
+out["waiting"] = None if hb is None else [hb.base_mode, hb.system_status]
+m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)   # starts the clock
+hb = None
+end = time.time() + 10
+while time.time() < end and (hb is None or hb.system_status != mav.MAV_STATE_ACTIVE):
+    hb = m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+    hb = hb if hb is not None and hb.get_srcComponent() == 1 else None
 out["heartbeat"] = None if hb is None else [hb.type, hb.autopilot, hb.base_mode, hb.custom_mode,
                                             m.target_system]
-m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
 def collect(types, seconds):
     got, end = {}, time.time() + seconds
@@ -84,6 +90,7 @@ def test_a_ground_station_sees_a_fixed_wing_and_gets_answers(tmp_path):
     mav_type, autopilot, base_mode, custom_mode, sysid = out["heartbeat"]
     assert (mav_type, autopilot, sysid) == (1, 3, 1)          # FIXED_WING, ArduPilot, sysid 1
     assert base_mode & 128 and custom_mode == 15               # armed, GUIDED
+    assert not out["waiting"][0] & 128 and out["waiting"][1] == 3   # before: disarmed, STANDBY
     assert out["param_count"] == len(out["params"]) >= 1 and "GUIDED_TIMEOUT" in out["params"]
     assert out["autopilot_version"] is not None and out["autopilot_version"] & 8192  # MAVLINK2
     assert out["mission_count"] == [0, 255]                    # an empty mission, to us
