@@ -34,13 +34,13 @@ Start: with ``start="controller"`` (the default) vehicle time stands at 0 until 
 controller's HEARTBEAT arrives (the guidance daemon's), so a slow-starting daemon does not
 miss the start of the mission; ``"any"`` starts on any peer's heartbeat (a ground station's
 too); ``"now"`` starts at once. While it waits, its heartbeat says disarmed and STANDBY (as
-ArduPilot's on the ground) and a STATUSTEXT every ``WAIT_TEXT_EVERY_S`` says what it waits
-for; a link on which a peer was heard (a ground station that connects first) gets the whole
-telemetry at its rates in wall seconds (the state at time 0, time_boot_ms 0), a link that
-heard no one only the heartbeat, every ``WAIT_HEARTBEAT_S``. A controller that listens for the
-vehicle (the daemon does) thus hears it, answers and starts the clock, without first being
-handed a clock that stands at 0 (the daemon would then wait for vehicle time to move before
-its next heartbeat).
+ArduPilot's on the ground); a link on which a peer was heard (a ground station that connects
+first) gets the whole telemetry at its rates in wall seconds (the state at time 0,
+time_boot_ms 0) and every ``WAIT_TEXT_EVERY_S`` a STATUSTEXT saying what the vehicle waits
+for, a link that heard no one only the heartbeat, every ``WAIT_HEARTBEAT_S``, as before. A
+controller that listens for the vehicle (the daemon does) thus hears it, answers and starts
+the clock, without first being handed a clock that stands at 0 (the daemon would then wait
+for vehicle time to move before its next heartbeat).
 Pacing: tick ``i`` is due at ``wall0 + i dt / speedup``; a loop that falls more than
 ``MAX_LAG_S`` of wall time behind (the process was paused or starved) re-anchors instead of
 racing to catch up, and counts a stall.
@@ -217,23 +217,25 @@ class SimServer:
         wait0 = self.clock()
         give_up = math.inf if limit is None else wait0 + limit
         next_text = next_hb = wait0
-        k = 0
         self._waiting = True
-        while not self._stop and not self._ready_to_start(mode):
+        while not self._stop:
             now = self.clock()
-            if now >= give_up:
-                raise StartTimeout(f"no peer heartbeat within {limit:g} s")
             heard = [link for i, link in enumerate(self.links) if self.router.heard_on(i)]
-            self._send_due(FIRST_STREAMS + LATER_STREAMS, round((now - wait0) * 1e6), 0.0,
-                           heard)
             if now >= next_hb:                  # the links that heard no one: heartbeats
                 self._send_heartbeats([link for link in self.links if link not in heard])
                 next_hb = now + WAIT_HEARTBEAT_S
-            if now >= next_text:
-                self._send_all([streams.waiting_text(mode)])
-                next_text = now + WAIT_TEXT_EVERY_S
-            k += 1
-            self._wait_until(min(wait0 + k * self.world.dt_s, give_up))
+            if now >= give_up:
+                raise StartTimeout(f"no peer heartbeat within {limit:g} s")
+            if self._ready_to_start(mode):
+                break
+            if heard:                           # the others: the telemetry of time 0
+                self._send_due(FIRST_STREAMS + LATER_STREAMS, round((now - wait0) * 1e6), 0.0,
+                               heard)
+                if now >= next_text:
+                    for link in heard:
+                        link.send(streams.waiting_text(mode))
+                    next_text = now + WAIT_TEXT_EVERY_S
+            self._wait_until(min(next_hb, give_up, now + self.world.dt_s if heard else math.inf))
         self._waiting = False
         for rates in self.rates.values():       # vehicle time starts at 0: all due again
             rates.restart()
