@@ -363,23 +363,18 @@ class Link:
         On a listening UDP link no peer may be known yet: the frame then goes nowhere
         (``peer_known``).
         """
-        try:
-            self._conn.mav.send(msg)
-        except OSError:
-            self.counters.send_errors += 1
-            return False
-        self.counters.sent += 1
-        self._log(msg)
-        return True
+        return self._write(msg, lambda: self._conn.mav.send(msg))
 
     def forward(self, msg) -> bool:
         """Send a message received on another link as it came: its frame's bytes, so the
         sender's ids, sequence number and signature (if any) are kept, not ours (ArduPilot's
         routing resends frames so: ``_mavlink_resend_uart``). False, counted, on a socket
         error."""
-        frame = bytes(msg.get_msgbuf())
+        return self._write(msg, lambda: self._conn.write(bytes(msg.get_msgbuf())))
+
+    def _write(self, msg, write: Callable[[], object]) -> bool:
         try:
-            self._conn.write(frame)
+            write()
         except OSError:
             self.counters.send_errors += 1
             return False

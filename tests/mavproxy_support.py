@@ -16,6 +16,7 @@ them is in the output, and that the lines it expects are).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import subprocess
@@ -24,7 +25,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from sitl_support import LOCALHOST, WaitTimeout, env
+from sitl_support import LOCALHOST, Proc, WaitTimeout, env
 
 from bridge.link import read_tlog
 
@@ -92,21 +93,13 @@ class MavProxy:
         return [m for _, m in read_tlog(self.tlog, types)] if self.tlog.exists() else []
 
     def stop(self, grace_s: float = 10.0) -> int:
+        """End of input (MAVProxy exits on it), then as any child: SIGTERM, then kill."""
         if self.popen.poll() is None:
-            try:
-                self.popen.stdin.close()            # end of input: MAVProxy exits
-            except OSError:
-                pass
-            try:
+            with contextlib.suppress(OSError):
+                self.popen.stdin.close()
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 self.popen.wait(grace_s)
-            except subprocess.TimeoutExpired:
-                self.popen.terminate()
-                try:
-                    self.popen.wait(grace_s)
-                except subprocess.TimeoutExpired:
-                    self.popen.kill()
-                    self.popen.wait(grace_s)
-        return self.popen.returncode
+        return Proc(self.popen, self.out).stop(grace_s)
 
 
 def mavproxy_installed() -> bool:
