@@ -369,8 +369,18 @@ class Link:
         On a listening UDP link no peer may be known yet: the frame then goes nowhere
         (``peer_known``).
         """
+        return self._write(msg, lambda: self._conn.mav.send(msg))
+
+    def forward(self, msg) -> bool:
+        """Send a message received on another link as it came: its frame's bytes, so the
+        sender's ids, sequence number and signature (if any) are kept, not ours (ArduPilot's
+        routing resends frames so: ``_mavlink_resend_uart``). False, counted, on a socket
+        error."""
+        return self._write(msg, lambda: self._conn.write(bytes(msg.get_msgbuf())))
+
+    def _write(self, msg, write: Callable[[], object]) -> bool:
         try:
-            self._conn.mav.send(msg)
+            write()
         except OSError:
             self.counters.send_errors += 1
             return False
