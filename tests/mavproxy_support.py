@@ -17,7 +17,6 @@ them is in the output, and that the lines it expects are).
 from __future__ import annotations
 
 import contextlib
-import os
 import re
 import subprocess
 import sys
@@ -100,9 +99,3 @@ class MavProxy:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 self.popen.wait(grace_s)
         return Proc(self.popen, self.out).stop(grace_s)
-
-
-def mavproxy_installed() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("MAVProxy") is not None and os.name == "posix"

@@ -11,15 +11,13 @@ through the sim's routing, and prints no alarm at all.
 from __future__ import annotations
 
 import pytest
-from mavproxy_support import MavProxy, mavproxy_installed
+from mavproxy_support import MavProxy
 from sitl_support import LOCALHOST, start_daemon, start_sim, wait_until, write_config, write_cue
 
 from bridge.link import free_udp_port, read_tlog
 from guidance.config import config_from_dict
 
-pytestmark = [pytest.mark.scenario,
-              pytest.mark.skipif(not mavproxy_installed(),
-                                 reason="MAVProxy is in the test extras: pip install -e '.[test]'")]
+pytestmark = pytest.mark.scenario       # MAVProxy is in the test extras: missing, these fail
 
 SEED = 0
 MAV_CMD_DO_SET_ROI_LOCATION, MAV_CMD_DO_SET_ROI_NONE = 195, 197
@@ -104,8 +102,6 @@ def test_a_command_for_the_daemon_reaches_it_and_the_vehicle_does_not_answer(fli
     assert all(m.get_srcComponent() == 191 for m in acks), acks   # the daemon's, if any
 
 
-@pytest.mark.xfail(strict=False, reason="the daemon's ROI commands (issue 13, daemon side) are "
-                                        "not in this branch")
 def test_roi_commands_to_the_daemon_are_acknowledged(flight):
     sim, gcs, _, _ = flight
     _send_to_daemon(gcs, "long DO_SET_ROI_LOCATION 0 0 0 0 39.0 -84.0 0")
@@ -118,12 +114,15 @@ def test_roi_commands_to_the_daemon_are_acknowledged(flight):
             assert m.result == 0 and (m.target_system, m.target_component) == (255, 230)
 
 
-@pytest.mark.xfail(strict=False, reason="the daemon's tracks to the ground station (issue 13, "
-                                        "daemon side) are not in this branch")
 def test_the_daemons_tracks_reach_mavproxy_and_parse(flight):
+    """Both map messages, as MAVProxy's own parser logged them: the primary track and one
+    ADSB_VEHICLE labelled TRK1, near the origin where the scenario's target is."""
     sim, gcs, _, _ = flight
     types = ["CAMERA_TRACKING_GEO_STATUS", "ADSB_VEHICLE"]
-    wait_until(lambda: from_daemon(gcs, types), 8.0, "a track from the daemon")
-    for m in from_daemon(gcs, types):
+    wait_until(lambda: {m.get_type() for m in from_daemon(gcs, types)} == set(types), 8.0,
+               "both map messages from the daemon")
+    got = from_daemon(gcs, types)
+    for m in got:
         lat, lon = (m.lat, m.lon)
         assert abs(lat * 1e-7 - 39.0) < 0.1 and abs(lon * 1e-7 + 84.0) < 0.1
+    assert {m.callsign for m in got if m.get_type() == "ADSB_VEHICLE"} <= {"TRK1", "TRK1LOST"}

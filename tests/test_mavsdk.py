@@ -12,19 +12,15 @@ from __future__ import annotations
 import math
 import time
 
+import mavsdk  # in the test extras, pinned to 4.x: missing, these fail (never skip)
 import pytest
+from mavsdk.plugins.telemetry import FlightMode, Telemetry
 from sitl_support import LOCALHOST, WaitTimeout, start_sim, write_config
 
 from bridge import codec, fields
 from bridge.link import Link, free_udp_port
 from guidance.config import config_from_dict
 from sim_vehicle.vehicle import SimWorld
-
-mavsdk = pytest.importorskip("mavsdk", reason="MAVSDK is in the test extras: "
-                                              "pip install -e '.[test]'")
-if int(mavsdk.__version__.split(".")[0]) < 4:
-    pytest.skip("MAVSDK 4 (ctypes) is needed; 3.x is the gRPC API", allow_module_level=True)
-from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
 
 pytestmark = pytest.mark.scenario
 
