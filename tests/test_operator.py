@@ -34,6 +34,7 @@ from bridge.map_messages import (
 from guidance.config import LostConfig, with_overrides
 from guidance.cue import Prior
 from guidance.operator import LOST, REACQUIRED, TrackWatch, roi_track
+from guidance.planner.baselines import standoff_radius_m
 from guidance.sitl import default_config
 from tests.loopback_sitl import LoopbackSitl
 
@@ -228,7 +229,7 @@ def _cue_mirrored(rig: LoopbackSitl) -> None:
 
 
 def test_a_roi_beside_an_unnamed_target_finds_it():
-    cfg = with_overrides(default_config(), {"scenario.duration_s": 300.0,
+    cfg = with_overrides(default_config(), {"scenario.duration_s": 180.0,
                                             "scenario.target_spawn_radius_m": 1000.0})
     origin = GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_amsl_m)
     t_roi = 6.0
@@ -263,7 +264,7 @@ def test_a_roi_beside_an_unnamed_target_finds_it():
 def _outrun(action: str):
     """A target faster than the plane (35 m/s against 25 at most): lost for good."""
     return with_overrides(default_config(), {
-        "scenario.duration_s": 140.0, "scenario.target_speed_m_s": 35.0,
+        "scenario.duration_s": 60.0, "scenario.target_speed_m_s": 35.0,
         "lost.after_s": 20.0, "lost.action": action})
 
 
@@ -289,6 +290,14 @@ def test_each_lost_action_on_a_target_that_outruns_the_plane(action, mode):
         if action == "loiter":
             assert kinds == {"vector_field"}
             assert any("loitering" in text for _, text in gcs.texts())
+            # on the orbit about the estimate it lost: the standoff radius sqrt(h V^2 / g)
+            c = np.array(rig.daemon.desk.loiter_ne_m)
+            r = [np.linalg.norm(np.array(x["uav"][:2]) - c)
+                 for x in rig.sim_record()["steps"] if x["t_s"] > t_lost + 30.0]
+            radius = standoff_radius_m(500.0, 16.0)
+            print(f"issue 13: loiter: median {np.median(r):.0f} m from the estimate it lost, "
+                  f"standoff radius {radius:.0f} m")
+            assert r and np.median(r) == pytest.approx(radius, rel=0.25), (np.median(r), radius)
     else:
         assert changed and changed[0][1] == mode and 0.0 <= changed[0][0] - t_lost < 2.0
         assert all(m == mode for t, m in modes if t > changed[0][0])
