@@ -281,9 +281,9 @@ class Daemon:
         self._next_status_s = t_s + self.settings.status_every_s
         self._stream_since_s = None
 
-    def _event(self, t_s: float | None, what: str) -> None:
+    def _event(self, t_s: float | None, what: str, **where) -> None:
         """A logged state change, with the UNIX time the tlog's records are stamped in."""
-        self.events.append({"t_s": t_s, "unix_s": time.time(), "event": what})
+        self.events.append({"t_s": t_s, "unix_s": time.time(), "event": what, **where})
 
     def _on_vehicle_heartbeat(self, hb) -> None:
         first = self._vehicle_hb is None

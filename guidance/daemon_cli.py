@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--record": "write plans, estimates and counters as JSON at the end"})
     p.add_argument("--no-set-mode", action="store_true",
                    help="never ask the vehicle for its control mode (switch it by hand)")
+    p.add_argument("--status-every", type=argtypes.positive_number, default=50.0, metavar="S",
+                   help="vehicle seconds between the log's one-line status (mode, plans, "
+                        "commands, frames, each track's sigma, lost tracks; default 50)")
     p.add_argument("--plan-deadline", type=argtypes.positive_number, metavar="S",
                    help="vehicle seconds a plan may take after the instant it answers before "
                         "it counts as late (sets daemon.plan_deadline_s; default: the "
@@ -108,7 +111,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = DaemonSettings(profile=args.autopilot, target_system=args.target_system,
                                   set_mode=not args.no_set_mode,
                                   bank_slew_deg_s=args.bank_slew,
-                                  bank_lead_s=args.bank_lead)
+                                  bank_lead_s=args.bank_lead,
+                                  status_every_s=args.status_every)
         daemon = Daemon(None, cfg, prior, settings, hold=waiting)
         # warmed up before the links open: an autopilot's telemetry queued behind a slow
         # start (its serial port drains at its baud rate) would stay seconds late for good

@@ -156,7 +156,7 @@ class Desk:
         self.counts["roi"] += 1
         self.tracking, self.loiter_ne_m, self.acted = True, None, False
         self._say(codec.MAV_SEVERITY_INFO, f"ROI: track {i + 1} at {north:.0f} N {east:.0f} E m")
-        d._event(now_s, f"roi: track {i + 1}")
+        d._event(now_s, f"roi: track {i + 1}", north_m=north, east_m=east)
         if now_s is not None:
             d.handover.resume(now_s)
 

@@ -16,13 +16,15 @@ COLOURS = ("tab:red", "tab:purple", "tab:orange", "tab:brown")
 
 
 def draw(out: str | Path, path_ne_m: np.ndarray, truth_ne_m: np.ndarray, looks,
-         title: str, est_ne_m: np.ndarray | None = None) -> Path:
+         title: str, est_ne_m: np.ndarray | None = None, lost_ne_m=(), rois_ne_m=()) -> Path:
     """Write the map to ``out`` (PNG) and return its path.
 
     path_ne_m (n, 2) UAV north/east; truth_ne_m (m, n_t, 2) true target positions;
     est_ne_m (k, n_t, 2) estimated positions or None; looks: iterable of (footprint (4, 2)
     north/east corners, seen: bool), one per camera frame (footprints with a detection are
-    drawn, the others are not: a miss everywhere would hide the map).
+    drawn, the others are not: a miss everywhere would hide the map); lost_ne_m: the UAV's
+    path (each (j, 2)) while a track was lost, drawn over the path; rois_ne_m: the ground
+    station's ROI cues (north, east).
     """
     import matplotlib
 
@@ -39,6 +41,12 @@ def draw(out: str | Path, path_ne_m: np.ndarray, truth_ne_m: np.ndarray, looks,
             ax.plot(fp[:, 1], fp[:, 0], color="tab:green", alpha=0.25, lw=0.5)
     ax.plot(path[:, 1], path[:, 0], color="tab:blue", lw=1.0, label="UAV")
     ax.plot(path[0, 1], path[0, 0], "o", color="tab:blue")
+    for k, seg in enumerate(lost_ne_m):
+        seg = np.asarray(seg, dtype=float).reshape(-1, 2)
+        ax.plot(seg[:, 1], seg[:, 0], color="tab:gray", lw=3.0, alpha=0.6,
+                label="while a track was lost" if k == 0 else None)
+    for k, (n, e) in enumerate(rois_ne_m):
+        ax.plot(e, n, "X", color="black", ms=9, label="ROI cue" if k == 0 else None)
     for i in range(truth.shape[1]):
         c = COLOURS[i % len(COLOURS)]
         ax.plot(truth[:, i, 1], truth[:, i, 0], color=c, lw=2.0, label=f"target {i} true")

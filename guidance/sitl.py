@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import signal
 import subprocess
 import sys
@@ -39,6 +41,7 @@ from guidance.argtypes import EXIT_BAD_INPUT, UsageError, json_safe
 from guidance.children import child_env as _env
 from guidance.children import python_cmd, stop_process
 from guidance.config import Config, ConfigError, config_from_dict, load_config, with_overrides
+from guidance.experiment.progress import Progress
 from guidance.flight_metrics import flight_metrics, fmt, tracking_metrics
 from guidance.models.fuel import FuelTable
 from guidance.sitl_autopilot import (
@@ -58,6 +61,7 @@ DEFAULT_REPORT_DIR = "sitl_report"
 # wall seconds for two interpreters to start and find each other: a fresh checkout's first run
 # compiles the numeric kernels (6 s idle, over 60 s on a loaded 2-core machine; cached after)
 STARTUP_ALLOWANCE_S = 300.0
+PROGRESS_EVERY_S = 10.0           # vehicle seconds between the sim's progress lines here
 
 
 class SitlTimeout(TimeoutError):
@@ -101,7 +105,8 @@ def start(cfg: Config, seed: int, speedup: float, report: Path, *, sim_args=(),
                    "--config",
                    cfg_path, "--seed", seed, "--speedup", speedup, "--duration",
                    cfg.scenario.duration_s, "--start", "controller", "--start-timeout",
-                   STARTUP_ALLOWANCE_S, "--record", report / "sim.json", *sim_args),
+                   STARTUP_ALLOWANCE_S, "--progress-every", PROGRESS_EVERY_S,
+                   "--record", report / "sim.json", *sim_args),
         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
         stderr=open(report / "sim.log", "wb"), env=env)
     return Children(sim, daemon, port)
@@ -112,6 +117,32 @@ def _tail(path: Path, n: int = 5) -> str:
         return " | ".join(path.read_text(errors="replace").strip().splitlines()[-n:])
     except OSError:
         return "(no log)"
+
+
+# the sim's progress line: "t=50 s: energy 1.57 Wh, observed 64 %, track error 3.1 m, guided"
+PROGRESS_LINE = re.compile(r"t=(\d+) s: energy [\d.]+ Wh, observed ([\d, ]+) %"
+                           r"(?:, track error ([\d.]+) m)?")
+
+
+class MissionProgress:
+    """The sim's log as a bar in vehicle seconds, with the live track error (the daemon's
+    published primary track against the truth, as the sim sees it) and the observed share;
+    its other lines above the bar."""
+
+    def __init__(self, duration_s: float, stream=None):
+        self.bar = Progress(int(round(duration_s)), stream=stream, prefix="mission",
+                            unit="vehicle second")
+
+    def __call__(self, line: str) -> None:
+        m = PROGRESS_LINE.search(line)
+        if m is None:
+            self.bar.note(line)
+            return
+        info = f"observed {m[2].strip()} %" + (f", error {m[3]} m" if m[3] else "")
+        self.bar.update(max(min(int(m[1]), self.bar.total) - self.bar.done, 0), info)
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def fly(cfg: Config, seed: int, speedup: float, report: Path, *, progress=None, sim_args=(),
@@ -208,8 +239,31 @@ def plot(report: Path, truth: str = "sim.json") -> Path:
     energy = f", {s['energy_wh']:.2f} Wh" if s.get("energy_wh") is not None else ""
     title = (f"SITL seed {s['seed']}: {s['t_s']:.0f} s{energy}, observed "
              + ", ".join(f"{p:.0f}" for p in s["observed_pct"]) + " %")
+    lost, rois = _operator_marks(daemon, path)
     return mapview.draw(report / "trajectory.png", path[:, 1:3], truth[:, :, :2], looks, title,
-                        np.array(est)[:, :, :2] if est else None)
+                        np.array(est)[:, :, :2] if est else None, lost, rois)
+
+
+def _operator_marks(daemon: dict, path: np.ndarray) -> tuple[list, list]:
+    """The UAV's path (t, north, east rows, boot time) while a track was lost, and the ROI
+    cues, from the daemon's events (its timeline: boot time is ``t_s - boot_s``)."""
+    samples = daemon["samples"]
+    zero = samples[0]["t_s"] - samples[0]["boot_s"] if samples else 0.0
+    lost, spans, rois = set(), [], []
+    for e in daemon["events"]:
+        what, t = e["event"], (e["t_s"] or 0.0) - zero
+        if what.startswith("roi:") and "north_m" in e:
+            rois.append((e["north_m"], e["east_m"]))
+        if not (what.startswith("track ") and what.split()[-1] in ("lost", "reacquired")):
+            continue
+        was = bool(lost)
+        (lost.add if what.endswith("lost") else lost.discard)(what.split()[1])
+        if lost and not was:
+            spans.append([t, math.inf])
+        elif was and not lost:
+            spans[-1][1] = t
+    segs = [path[(path[:, 0] >= a) & (path[:, 0] <= b), 1:3] for a, b in spans]
+    return [s for s in segs if len(s)], rois
 
 
 # ---- the command ----------------------------------------------------------------------------
@@ -297,13 +351,13 @@ def run(config: str | None, seed: int, speedup: float | None, duration_s: float 
         return EXIT_BAD_INPUT
     out = Path(report)
     sc = cfg.scenario
-    progress = lambda line: print(f"  {line}", file=sys.stderr)      # noqa: E731
     if calibrate:
-        return _calibrate(cfg, vehicle, autopilot_path, out, speedup, instance, progress,
-                          as_json)
+        return _calibrate(cfg, vehicle, autopilot_path, out, speedup, instance,
+                          lambda line: print(f"  {line}", file=sys.stderr), as_json)
     print(f"sitl: {sc.n_targets} target(s) at {sc.altitude_m:g} m, ratio "
           f"{cfg.planner.lambda1:g}:{cfg.planner.lambda2:g}, {sc.duration_s:g} s at "
           f"{speedup:g}x, seed {seed}; report in {out}", file=sys.stderr)
+    progress = MissionProgress(cfg.scenario.duration_s)
     try:
         if vehicle == "sim":
             summary = fly(cfg, seed, speedup, out, progress=progress,
@@ -317,6 +371,8 @@ def run(config: str | None, seed: int, speedup: float | None, duration_s: float 
     except (SitlTimeout, SitlFailed, AutopilotRunFailed, SitlVehicleError) as e:
         print(f"guidance sitl: {e}", file=sys.stderr)
         return 1
+    finally:
+        progress.close()
     try:
         png = plot(out, "sim.json" if vehicle == "sim" else "camera.json")
     except ImportError:

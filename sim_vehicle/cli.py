@@ -53,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start the clock on an onboard controller's heartbeat (the guidance "
                         "daemon's; controller, default), on any peer's (a ground station's "
                         "too), or now; until then the telemetry of time 0 streams")
+    p.add_argument("--progress-every", type=argtypes.positive_number, default=50.0, metavar="S",
+                   help="vehicle seconds between progress lines (energy, observed, the "
+                        "daemon's track error; default 50)")
     p.add_argument("--start-timeout", type=argtypes.wait_s, metavar="S",
                    help="give up (exit 1) if no peer is heard within S wall seconds")
     p.add_argument("--loiter-bank-deg", type=argtypes.nonnegative_number, metavar="DEG",
@@ -82,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         key = load_key(args.signing_key) if args.signing_key else None
         duration = cfg.scenario.duration_s if args.duration is None else (args.duration or None)
         settings = SimSettings(speedup=args.speedup, duration_s=duration, start=args.start,
-                               start_timeout_s=args.start_timeout)
+                               start_timeout_s=args.start_timeout,
+                               progress_every_s=args.progress_every)
         server = SimServer(cfg, args.seed, args.mavlink, outs=tuple(args.out),
                            settings=settings, signing_key=key)
     except (ConfigError, SigningKeyError, LinkError, ValueError) as e:

@@ -143,6 +143,7 @@ class SimServer:
         self._stop = False
         self._peers: set = set()
         self._last_progress_s = 0.0
+        self.track_error_m: float | None = None   # the daemon's published track against truth
         self.record = {"path": [], "steps": [], "frames": []}
         self.started_wall: float | None = None
         self.flying_wall_s: float | None = None
@@ -300,9 +301,24 @@ class SimServer:
         self.counters.ticks += 1
         if w.t_s - self._last_progress_s >= self.settings.progress_every_s - 1e-9:
             self._last_progress_s = w.t_s
-            log.info("t=%.0f s: energy %.2f Wh, observed %s %%, %s", w.t_s,
-                     w.battery.energy_wh, ", ".join(f"{p:.0f}" for p in w.observed_pct),
+            err = "" if self.track_error_m is None else \
+                f", track error {self.track_error_m:.1f} m"
+            log.info("t=%.0f s: energy %.2f Wh, observed %s %%%s, %s", w.t_s,
+                     w.battery.energy_wh, ", ".join(f"{p:.0f}" for p in w.observed_pct), err,
                      "RTL" if ap.mode == RTL else "loitering" if ap.loitering else "guided")
+
+    def _published_track(self, msg) -> None:
+        """A ground station's view of the daemon's primary track (CAMERA_TRACKING_GEO_STATUS):
+        its distance from the nearest true target, for the progress line."""
+        try:
+            lat = fields.ranged("CAMERA_TRACKING_GEO_STATUS", "lat", msg.lat * 1e-7, -90, 90)
+            lon = fields.ranged("CAMERA_TRACKING_GEO_STATUS", "lon", msg.lon * 1e-7, -180, 180)
+        except fields.FieldError:
+            _bump(self.counters.rejected_fields, "CAMERA_TRACKING_GEO_STATUS")
+            return
+        n, e, _ = self.origin.to_ned(lat, lon, self.origin.alt_amsl_m)
+        tg = self.world.targets
+        self.track_error_m = float(min(math.hypot(n - x[0], e - x[1]) for x in tg))
 
     def _battery(self, level: str | None, t: float) -> None:
         """Say a new battery level (as ArduPilot's battery monitor does), and the RTL."""
@@ -380,6 +396,8 @@ class SimServer:
             if key not in self._peers:
                 self._peers.add(key)
                 log.info("heard system %d component %d (type %d)", *key)
+        elif mtype == "CAMERA_TRACKING_GEO_STATUS":
+            self._published_track(msg)
         elif not for_autopilot:                  # for our camera, which takes nothing
             _bump(self.counters.ignored, mtype)
         elif mtype == "SET_ATTITUDE_TARGET":

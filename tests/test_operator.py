@@ -332,3 +332,44 @@ def test_roi_none_hands_back_and_bad_or_foreign_commands_are_answered_so():
     idle = [m.tracking_status for t, m in gcs.of("CAMERA_TRACKING_GEO_STATUS") if t > 21.0]
     assert idle and set(idle) == {0}                                       # IDLE
     assert rig.daemon.summary()["operator"]["roi_none"] == 1
+
+
+# ---- watching a run -------------------------------------------------------------------------
+
+def test_guidance_sitl_s_bar_reads_the_sim_s_progress_lines():
+    import io
+
+    from guidance.sitl import MissionProgress
+    out = io.StringIO()
+    bar = MissionProgress(100.0, stream=out)
+    bar("sim-vehicle: heard system 1 component 191 (type 18)")
+    bar("sim-vehicle: t=50 s: energy 1.57 Wh, observed 64 %, track error 3.1 m, guided")
+    bar("sim-vehicle: t=100 s: energy 3.10 Wh, observed 70, 12 %, guided")
+    bar.close()
+    text = out.getvalue()
+    assert "heard system 1 component 191" in text
+    assert "50/100 vehicle seconds (50%)" in text and "observed 64 %, error 3.1 m" in text
+    assert "100/100 vehicle seconds (100%)" in text and "observed 70, 12 %" in text
+    assert bar.bar.done == 100
+
+
+def test_the_map_marks_lost_periods_and_roi_cues(tmp_path):
+    from guidance.sitl import _operator_marks
+    path = np.array([[t, 10.0 * t, 0.0] for t in range(0, 101, 5)], float)   # boot time
+    daemon = {"samples": [{"t_s": 1000.0, "boot_s": 0.0, "means": [[0, 0]]}],
+              "events": [{"t_s": 1020.0, "event": "track 1 lost"},
+                         {"t_s": 1030.0, "event": "track 2 lost"},
+                         {"t_s": 1040.0, "event": "track 1 reacquired"},
+                         {"t_s": 1050.0, "event": "track 2 reacquired"},
+                         {"t_s": 1060.0, "event": "roi: track 2", "north_m": 5.0,
+                          "east_m": -7.0},
+                         {"t_s": 1090.0, "event": "track 2 lost"}]}
+    lost, rois = _operator_marks(daemon, path)
+    assert [seg[:, 0].tolist() for seg in lost] == [[200.0, 250.0, 300.0, 350.0, 400.0,
+                                                    450.0, 500.0], [900.0, 950.0, 1000.0]]
+    assert rois == [(5.0, -7.0)]
+
+    from guidance import mapview
+    png = mapview.draw(tmp_path / "m.png", path[:, 1:], np.zeros((3, 1, 2)), [], "t",
+                       None, lost, rois)
+    assert png.read_bytes()[:4] == b"\x89PNG"

@@ -32,6 +32,7 @@ class Progress:
         self._last_decile = 0
         self._bar = None
         self._fallback_t = 0.0
+        self.info = ""
         if self.tty and total > 0:
             try:
                 from tqdm import tqdm
@@ -52,12 +53,17 @@ class Progress:
         pct = 100.0 * self.done / self.total if self.total else 100.0
         eta_s = _hms(eta) if eta == eta else "?"
         return (f"{self.prefix}: {self.done}/{self.total} {self.unit}s ({pct:.0f}%), "
-                f"{rate:.2f} {self.unit}s/s, elapsed {_hms(el)}, ETA {eta_s}")
+                f"{rate:.2f} {self.unit}s/s, elapsed {_hms(el)}, ETA {eta_s}"
+                + (f", {self.info}" if self.info else ""))
 
-    def update(self, n: int = 1) -> None:
+    def update(self, n: int = 1, info: str = "") -> None:
+        """``n`` more done; ``info``: what to show beside the count (a live figure)."""
         self.done += n
+        self.info = info or self.info
         now = time.perf_counter()
         if self._bar is not None:
+            if info:
+                self._bar.set_postfix_str(info, refresh=False)
             self._bar.update(n)
         elif self.tty:
             if now - self._fallback_t > 0.2 or self.done == self.total:
