@@ -125,6 +125,9 @@ publish:                        # what the daemon shows a ground station (read b
   tracks_hz: 1.0                # ours: every track as ADSB_VEHICLE (246), the message that
                                 #   QGroundControl, MAVProxy and Mission Planner draw on
                                 #   their maps; callsign TRK1, TRK1LOST while lost
+  adsb_on_px4: false            # ours: PX4 takes ADSB_VEHICLE as air traffic ("Traffic
+                                #   alert" for each track in SITL; it lands or returns if
+                                #   NAV_TRAFF_AVOID says so): no tracks to PX4 unless true
 
 lost:                           # the lost-target rule (guidance --mavlink)
   after_s: 60.0                 # ours: lost after this long without a detection (from the

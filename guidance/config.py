@@ -204,6 +204,10 @@ class PublishConfig(Section):
     enabled: bool = field_(True, added=True)          # false: neither, whatever the rates
     geo_status_hz: float = field_(1.0, added=True, lo=0.0, hi=20.0)
     tracks_hz: float = field_(1.0, added=True, lo=0.0, hi=20.0)
+    # PX4 takes ADSB_VEHICLE as air traffic: its traffic check raised "Traffic alert" for each
+    # track in SITL (and acts on it if NAV_TRAFF_AVOID says land or return), so the tracks
+    # go to a PX4 vehicle only when this says so
+    adsb_on_px4: bool = field_(False, added=True)
 
 
 @dataclass(frozen=True)

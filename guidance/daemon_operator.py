@@ -49,6 +49,11 @@ class Desk:
         self.cfg = daemon.cfg
         self.watch: TrackWatch | None = None
         self.publisher = MapPublisher.from_config(self.cfg.publish)
+        if daemon.profile.name == "px4" and not self.cfg.publish.adsb_on_px4 and \
+                self.publisher.tracks_hz > 0.0:
+            self.publisher.tracks_hz = 0.0
+            log.info("tracks not sent as ADSB_VEHICLE to PX4: its traffic check takes them for "
+                     "aircraft (publish.adsb_on_px4: true sends them)")
         self.tracking = True                 # False after a ROI NONE, until the next ROI
         self.loiter_ne_m: tuple[float, float] | None = None
         self.acted = False                   # the lost action of this loss is taken

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import yaml
 
+from bridge.codec import MAV_COMP_ID_ONBOARD_COMPUTER
 from bridge.link import free_udp_port
 from guidance.argtypes import json_safe
 from guidance.children import child_env, python_cmd, stop_process
@@ -163,6 +164,7 @@ class AutopilotRun:
         self.camera_port = free_udp_port()
         self.t_takeoff_s: float | None = None
         self.t_handover_s: float | None = None    # vehicle (boot) time of the first handover
+        self.station_heard: dict[str, int] = {}   # the daemon's messages, as the GCS link got
 
     # ---- the steps ----------------------------------------------------------------------
     def start_mission(self) -> float:
@@ -178,10 +180,18 @@ class AutopilotRun:
     def takeoff(self) -> None:
         u = self.mission_cfg.uav
         self.vehicle.start()
+        self.vehicle.gcs.add_listener(self._heard)
         self.t_takeoff_s = self.vehicle.takeoff(
             self.cfg.scenario.altitude_m, airspeed_min_m_s=u.min_speed_m_s,
             airspeed_max_m_s=u.max_speed_m_s, cruise_m_s=u.initial_speed_m_s) \
             if self.name == "arduplane" else self.vehicle.takeoff(self.cfg.scenario.altitude_m)
+
+    def _heard(self, msg, state) -> None:
+        """The ground-station session's reader: what of the daemon's (component 191) the
+        autopilot forwarded to the station's link (the map messages, STATUSTEXT)."""
+        if msg.get_srcComponent() == MAV_COMP_ID_ONBOARD_COMPUTER:
+            mtype = msg.get_type()
+            self.station_heard[mtype] = self.station_heard.get(mtype, 0) + 1
 
     def start_camera(self) -> None:
         r = self.report
@@ -359,6 +369,7 @@ class AutopilotRun:
             "handover": d.get("handover"), "position_source": d.get("position_source"),
             "turn_fit": d.get("turn_fit"),
             "stale_events": d["stale_events"], "daemons": len(self.daemons),
+            "station_heard_from_daemon": dict(self.station_heard),
         })
         return out
 

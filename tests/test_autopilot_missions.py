@@ -90,6 +90,18 @@ def test_a_400_s_mission_flies_the_envelope(vehicle, instance, tmp_path):
     # of each planned turn, PX4 about 0.9 (their records of session 5, 10 seeds each)
     k = s["turn_fit"]["factor"]
     assert k is not None and TURN_FACTOR[vehicle][0] <= k <= TURN_FACTOR[vehicle][1]
+    # the map messages reach the ground station's link through the autopilot (issue 13): the
+    # primary track on both; ADSB_VEHICLE only on ArduPlane, since PX4 raises a traffic alert
+    # for each (publish.adsb_on_px4), and PX4 then says none
+    heard = s["station_heard_from_daemon"]
+    print(f"{vehicle}: the ground station heard from the daemon {heard}")
+    assert heard.get("CAMERA_TRACKING_GEO_STATUS", 0) >= 0.9 * 400.0
+    if vehicle == "arduplane":
+        assert heard.get("ADSB_VEHICLE", 0) >= 0.9 * 400.0
+    else:
+        assert "ADSB_VEHICLE" not in heard
+        log = (tmp_path / vehicle / "autopilot" / "px4.log").read_text(errors="replace")
+        assert "Traffic alert" not in log
 
 
 def _daemon_log(run: AutopilotRun, n: int = 1) -> str:

@@ -10,8 +10,10 @@ through the sim's routing, and prints no alarm at all.
 
 from __future__ import annotations
 
+import re
+
 import pytest
-from mavproxy_support import MavProxy
+from mavproxy_support import ALARMS, MavProxy
 from sitl_support import LOCALHOST, start_daemon, start_sim, wait_until, write_config, write_cue
 
 from bridge.link import free_udp_port, read_tlog
@@ -126,3 +128,66 @@ def test_the_daemons_tracks_reach_mavproxy_and_parse(flight):
         lat, lon = (m.lat, m.lon)
         assert abs(lat * 1e-7 - 39.0) < 0.1 and abs(lon * 1e-7 + 84.0) < 0.1
     assert {m.callsign for m in got if m.get_type() == "ADSB_VEHICLE"} <= {"TRK1", "TRK1LOST"}
+
+
+@pytest.mark.slow
+def test_a_400_s_mission_on_mavproxy_s_map(tmp_path):
+    """Issue 13's measure: MAVProxy on sim-vehicle's --out for a whole 400 s mission. Each
+    map message is read back from MAVProxy's own tlog with its parser (stock pymavlink's
+    ardupilotmega dialect, which MAVProxy loads), placed in vehicle time by
+    the ATTITUDE before it in that log, and held against the sim's truth."""
+    import math
+
+    import numpy as np
+    from pymavlink import mavutil
+
+    from bridge.fields import GeoOrigin
+    cfg = config_from_dict({"scenario": {"duration_s": 400.0}})
+    cfg_path = write_config(tmp_path, cfg)
+    p_daemon, p_gcs = free_udp_port(), free_udp_port()
+    sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{p_daemon}", seed=SEED,
+                    speedup=10.0, duration_s=400.0, outs=(f"udpout:{LOCALHOST}:{p_gcs}",))
+    procs = [sim]
+    try:
+        wait_until(lambda: "waiting for" in sim.text(), 30.0, "sim-vehicle up")
+        gcs = MavProxy.start(tmp_path, p_gcs)
+        procs.append(gcs)
+        gcs.wait_for(r"Received \d+ parameters")
+        procs.append(start_daemon(tmp_path, cfg_path, f"udpin:{LOCALHOST}:{p_daemon}",
+                                  cue=write_cue(tmp_path, cfg, SEED)))
+        assert sim.wait(120.0) == 0
+    finally:
+        for p in reversed(procs):
+            p.stop()
+    truth = sim.data()["steps"]
+    o = GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_amsl_m)
+    t_s, geo, adsb, dist = None, [], [], []
+    log = mavutil.mavlink_connection(str(gcs.tlog), dialect="ardupilotmega")  # as MAVProxy
+    while (m := log.recv_match()) is not None:
+        src = (m.get_srcSystem(), m.get_srcComponent())
+        if src == (1, 1) and m.get_type() == "ATTITUDE":
+            t_s = m.time_boot_ms * 1e-3
+        elif src == (1, 191) and t_s is not None and m.get_type() in (
+                "CAMERA_TRACKING_GEO_STATUS", "ADSB_VEHICLE"):
+            (geo if m.get_type() == "CAMERA_TRACKING_GEO_STATUS" else adsb).append((t_s, m))
+            if m.get_type() == "CAMERA_TRACKING_GEO_STATUS":
+                n, e, _ = o.to_ned(m.lat * 1e-7, m.lon * 1e-7, m.alt)
+                st = [s for s in truth if s["t_s"] <= t_s] or truth[:1]
+                x = np.array(st[-1]["targets"][0])
+                dt = t_s - st[-1]["t_s"]
+                dist.append(math.hypot(n - x[0] - x[2] * dt, e - x[1] - x[3] * dt))
+    span = geo[-1][0] - geo[0][0]
+    lines = gcs.lines()
+    alarms = [ln for ln in lines if any(re.search(a, ln) for a in ALARMS)
+              and not ln.startswith("Unloading module")]     # its own exit, after stop()
+    print(f"\nissue 13, MAVProxy on --out for 400 s: {len(geo)} CAMERA_TRACKING_GEO_STATUS "
+          f"({(len(geo) - 1) / span:.2f} Hz), {len(adsb)} ADSB_VEHICLE "
+          f"({(len(adsb) - 1) / span:.2f} Hz); primary track against the truth: median "
+          f"{np.median(dist):.1f} m, p90 {np.percentile(dist, 90):.1f} m; {len(lines)} lines "
+          f"of MAVProxy output, {len(alarms)} alarm lines")
+    (tmp_path.parent / "mavproxy_session.txt").write_text("\n".join(lines))
+    assert not alarms, alarms
+    assert span > 350.0 and (len(geo) - 1) / span == pytest.approx(1.0, rel=0.1)
+    assert (len(adsb) - 1) / span == pytest.approx(1.0, rel=0.1)
+    assert {m.callsign for _, m in adsb} <= {"TRK1", "TRK1LOST"}
+    assert np.median(dist) < 10.0 and np.percentile(dist, 90) < 30.0
