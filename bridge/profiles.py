@@ -9,19 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from bridge import enums
 from bridge.codec import (
     ARDUPLANE_MODE_GUIDED,
-    ARDUPLANE_MODE_LOITER,
-    ARDUPLANE_MODE_RTL,
     MAV_AUTOPILOT_ARDUPILOTMEGA,
     MAV_AUTOPILOT_PX4,
     MAV_CMD_DO_SET_MODE,
     MAV_CMD_GUIDED_CHANGE_SPEED,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MSG_ID,
-    PX4_AUTO_LOITER,
-    PX4_AUTO_RTL,
-    PX4_MAIN_MODE_AUTO,
     PX4_MAIN_MODE_OFFBOARD,
     TYPE_MASK_ARDUPLANE,
     TYPE_MASK_PX4,
@@ -137,17 +133,18 @@ ARDUPILOT = AutopilotProfile(
     heartbeat_mode=ARDUPLANE_MODE_GUIDED, heartbeat_mode_mask=0xFFFFFFFF,
     speed_height="autopilot", speed_command=MAV_CMD_GUIDED_CHANGE_SPEED, altitude_command=True,
     prestream_s=0.0, stream_outside_mode=False,
-    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_RTL, 0)),
-               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ARDUPLANE_MODE_LOITER, 0))))
+    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, enums.ARDUPLANE_MODE_RTL, 0)),
+               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, enums.ARDUPLANE_MODE_LOITER, 0))))
 PX4 = AutopilotProfile(
     "px4", MAV_AUTOPILOT_PX4, TYPE_MASK_PX4,
     mode_base=MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode_custom=PX4_MAIN_MODE_OFFBOARD, mode_sub=0,
     heartbeat_mode=PX4_MAIN_MODE_OFFBOARD << 16, heartbeat_mode_mask=0xFF << 16,  # main mode
     speed_height="daemon", speed_command=None, altitude_command=False,
     prestream_s=1.0, stream_outside_mode=True,
-    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_AUTO, PX4_AUTO_RTL)),
-               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MAIN_MODE_AUTO,
-                           PX4_AUTO_LOITER))))
+    own_modes=(("rtl", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, enums.PX4_MAIN_MODE_AUTO,
+                        enums.PX4_AUTO_RTL)),
+               ("loiter", (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, enums.PX4_MAIN_MODE_AUTO,
+                           enums.PX4_AUTO_LOITER))))
 PROFILES = {p.name: p for p in (ARDUPILOT, PX4)}
 CONTROL_MODE_NAME = {"ardupilot": "GUIDED", "px4": "OFFBOARD"}
 OWN_MODE_NAME = {("ardupilot", "rtl"): "RTL", ("ardupilot", "loiter"): "LOITER",

@@ -262,12 +262,12 @@ class Config(Section):
     camera: CameraConfig = field(default_factory=CameraConfig)
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
-    origin: OriginConfig = field(default_factory=OriginConfig)
-    daemon: DaemonConfig = field(default_factory=DaemonConfig)
-    fuel: FuelConfig = field(default_factory=FuelConfig)
-    publish: PublishConfig = field(default_factory=PublishConfig)
-    lost: LostConfig = field(default_factory=LostConfig)
+    sim: SimConfig = field(default_factory=SimConfig)              # the simulated world's steps
+    origin: OriginConfig = field(default_factory=OriginConfig)     # of the local NED frame
+    daemon: DaemonConfig = field(default_factory=DaemonConfig)     # guidance --mavlink's rules
+    fuel: FuelConfig = field(default_factory=FuelConfig)           # the aircraft's power table
+    publish: PublishConfig = field(default_factory=PublishConfig)  # the ground station's map
+    lost: LostConfig = field(default_factory=LostConfig)           # the lost-target rule
     roi: RoiConfig = field(default_factory=RoiConfig)
 
     @property

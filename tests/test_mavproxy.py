@@ -10,6 +10,7 @@ through the sim's routing, and prints no alarm at all.
 
 from __future__ import annotations
 
+import contextlib
 import re
 
 import pytest
@@ -25,17 +26,16 @@ SEED = 0
 MAV_CMD_DO_SET_ROI_LOCATION, MAV_CMD_DO_SET_ROI_NONE = 195, 197
 
 
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory):
+@contextlib.contextmanager
+def mavproxy_flight(tmp, cfg, speedup: float):
     """sim-vehicle (its clock waiting for the daemon), MAVProxy on its --out, then the daemon;
-    yields (sim, mavproxy, its lines before the daemon, the scratch dir) once MAVProxy has
-    seen the vehicle armed and the daemon's component; stops all three at the end."""
-    tmp = tmp_path_factory.mktemp("mavproxy")
-    cfg = config_from_dict({"scenario": {"duration_s": 400.0}})
+    yields (sim, mavproxy, its lines before the daemon) once MAVProxy has seen the vehicle
+    armed and the daemon's component; stops all three at the end."""
     cfg_path = write_config(tmp, cfg)
     p_daemon, p_gcs = free_udp_port(), free_udp_port()
     sim = start_sim(tmp, cfg_path, f"udpout:{LOCALHOST}:{p_daemon}", seed=SEED,
-                    speedup=4.0, duration_s=400.0, outs=(f"udpout:{LOCALHOST}:{p_gcs}",))
+                    speedup=speedup, duration_s=cfg.scenario.duration_s,
+                    outs=(f"udpout:{LOCALHOST}:{p_gcs}",))
     procs = [sim]
     try:
         wait_until(lambda: "waiting for" in sim.text(), 30.0, "sim-vehicle up")
@@ -47,10 +47,19 @@ def flight(tmp_path_factory):
                                   cue=write_cue(tmp, cfg, SEED)))
         gcs.wait_for(r"\bARMED")
         gcs.wait_for(r"Detected vehicle 1:191")
-        yield sim, gcs, waiting, tmp
+        yield sim, gcs, waiting
     finally:
         for p in reversed(procs):
             p.stop()
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    """(sim, mavproxy, its lines before the daemon, the scratch dir) of a 400 s mission at
+    4x, for the tests below to look at while it flies."""
+    tmp = tmp_path_factory.mktemp("mavproxy")
+    with mavproxy_flight(tmp, config_from_dict({"scenario": {"duration_s": 400.0}}), 4.0) as f:
+        yield (*f, tmp)
 
 
 def from_daemon(gcs: MavProxy, types) -> list:
@@ -143,22 +152,8 @@ def test_a_400_s_mission_on_mavproxy_s_map(tmp_path):
 
     from bridge.fields import GeoOrigin
     cfg = config_from_dict({"scenario": {"duration_s": 400.0}})
-    cfg_path = write_config(tmp_path, cfg)
-    p_daemon, p_gcs = free_udp_port(), free_udp_port()
-    sim = start_sim(tmp_path, cfg_path, f"udpout:{LOCALHOST}:{p_daemon}", seed=SEED,
-                    speedup=10.0, duration_s=400.0, outs=(f"udpout:{LOCALHOST}:{p_gcs}",))
-    procs = [sim]
-    try:
-        wait_until(lambda: "waiting for" in sim.text(), 30.0, "sim-vehicle up")
-        gcs = MavProxy.start(tmp_path, p_gcs)
-        procs.append(gcs)
-        gcs.wait_for(r"Received \d+ parameters")
-        procs.append(start_daemon(tmp_path, cfg_path, f"udpin:{LOCALHOST}:{p_daemon}",
-                                  cue=write_cue(tmp_path, cfg, SEED)))
+    with mavproxy_flight(tmp_path, cfg, 10.0) as (sim, gcs, _):
         assert sim.wait(120.0) == 0
-    finally:
-        for p in reversed(procs):
-            p.stop()
     truth = sim.data()["steps"]
     o = GeoOrigin(cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_amsl_m)
     t_s, geo, adsb, dist = None, [], [], []
