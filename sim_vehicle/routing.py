@@ -22,11 +22,11 @@ the link it came in on):
 
 Where the sim differs from ArduPilot, and why: a broadcast goes on every other link, also one
 where nothing was heard yet (a ground station on a ``udpout`` output that only listens still
-sees the daemon), where ArduPilot sends only on links with a learned route; and ADSB_VEHICLE is
-forwarded like any broadcast, where ArduPilot keeps it for its own ADS-B stream (the sim has
-none, and the daemon's tracks go out as ADSB_VEHICLE). Frames from system 0 are dropped and
-counted (``bad_source``); at most ``MAX_ROUTES`` routes are learned (``routes_full`` counts the
-senders past that), so a flood of forged ids cannot grow the table.
+sees the daemon), where ArduPilot sends only on links with a learned route. ADSB_VEHICLE is
+forwarded like any broadcast, as ArduPlane SITL (ADS-B off, its default) forwarded the
+daemon's tracks to its ground-station link in the autopilot suite. Frames from system 0 are
+dropped and counted (``bad_source``); at most ``MAX_ROUTES`` routes are learned
+(``routes_full`` counts the senders past that), so a flood of forged ids cannot grow the table.
 
 Pure: links are indices, the messages' sources, types and targets plain values.
 """
