@@ -28,6 +28,7 @@ import math
 from bridge import codec, fields, profiles
 from bridge.map_messages import ROI_COMMANDS, decode_roi
 from guidance.cue import Prior
+from guidance.handover import RELEASED
 from guidance.operator import (
     LOST,
     MapPublisher,
@@ -131,7 +132,8 @@ class Desk:
                       "estimate")
             self.d._event(now_s, "lost: loiter")
             return
-        self._let_go(now_s, OWN_MODE[action], "all tracks lost")
+        if self.d.handover.state != RELEASED:     # let go once: it is not ours any more
+            self._let_go(now_s, OWN_MODE[action], "all tracks lost")
 
     def _let_go(self, now_s: float, mode: str, why: str) -> None:
         d = self.d

@@ -303,6 +303,7 @@ def test_each_lost_action_on_a_target_that_outruns_the_plane(action, mode):
         assert all(m == mode for t, m in modes if t > changed[0][0])
         assert not plans_after or rig.daemon.counters.commands_sent > 0
         assert rig.daemon.handover.state == "released"
+        assert sum(text.startswith("all tracks lost") for _, text in gcs.texts()) == 1
     geo = [m for t, m in gcs.of("CAMERA_TRACKING_GEO_STATUS") if t > t_lost + 1.0]
     assert geo and all(m.tracking_status == TRACKING_ERROR for m in geo)
     assert all(m.callsign == "TRK1LOST" for t, m in gcs.of("ADSB_VEHICLE") if t > t_lost + 1.0)
@@ -373,3 +374,20 @@ def test_the_map_marks_lost_periods_and_roi_cues(tmp_path):
     png = mapview.draw(tmp_path / "m.png", path[:, 1:], np.zeros((3, 1, 2)), [], "t",
                        None, lost, rois)
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_second_loss_after_letting_go_asks_for_nothing_more():
+    """ArduPlane SITL, lost.action rtl: reacquired in RTL and lost again, the daemon asked for
+    RTL a second time. Once it has let go, a loss is said, and nothing is asked."""
+    cfg = with_overrides(_outrun("rtl"), {"lost.after_s": 5.0})
+    with LoopbackSitl(cfg, 0, speedup=SPEEDUP) as rig:
+        gcs = Station(rig)
+        d, modes = rig.daemon, []
+        send = d._send_long
+        d._send_long = lambda msg: (modes.append(msg.param2) if msg.command == 176 else None,
+                                    send(msg))
+        rig.at(30.0, lambda r: setattr(d.desk, "acted", False))   # as after a reacquisition
+        rig.fly()
+    texts = [text for _, text in gcs.texts()]
+    assert texts.count("all tracks lost: RTL") == 1
+    assert modes == [11.0] and rig.sim.autopilot.mode == "RTL"
