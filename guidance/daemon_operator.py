@@ -42,6 +42,7 @@ from guidance.operator import (
 log = logging.getLogger("guidance")
 
 OWN_MODE = {"rtl": "rtl", "hand_back": "loiter"}      # lost.action -> the autopilot's mode
+CHECK_EVERY_S = 0.1       # vehicle seconds between looks (the daemon serves many times that)
 
 
 class Desk:
@@ -49,15 +50,14 @@ class Desk:
         self.d = daemon
         self.cfg = daemon.cfg
         self.watch: TrackWatch | None = None
-        self.publisher = MapPublisher.from_config(self.cfg.publish)
-        if daemon.profile.name == "px4" and not self.cfg.publish.adsb_on_px4 and \
-                self.publisher.tracks_hz > 0.0:
-            self.publisher.tracks_hz = 0.0
+        self.publisher = MapPublisher.from_config(self.cfg.publish, daemon.profile.name)
+        if self.publisher.tracks_hz == 0.0 and self.cfg.publish.tracks_hz > 0.0:
             log.info("tracks not sent as ADSB_VEHICLE to PX4: its traffic check takes them for "
                      "aircraft (publish.adsb_on_px4: true sends them)")
         self.tracking = True                 # False after a ROI NONE, until the next ROI
         self.loiter_ne_m: tuple[float, float] | None = None
         self.acted = False                   # the lost action of this loss is taken
+        self._next_check_s = -math.inf
         self.counts = {"roi": 0, "roi_none": 0, "roi_refused": 0, "lost": 0,
                        "reacquired": 0, "published": 0}
 
@@ -98,9 +98,11 @@ class Desk:
         return True
 
     def service(self, now_s: float) -> None:
-        """The lost rule and the map messages at ``now_s`` (the mission has started)."""
-        if self.watch is None:
+        """The lost rule and the map messages at ``now_s`` (the mission has started), every
+        ``CHECK_EVERY_S`` of vehicle time at most."""
+        if self.watch is None or now_s < self._next_check_s:
             return
+        self._next_check_s = now_s + CHECK_EVERY_S
         means, covs = self.d.ctl.estimate(now_s)
         for i, change in self.watch.check(now_s, covs):
             self.counts[change] += 1
@@ -109,7 +111,7 @@ class Desk:
                 self._say(codec.MAV_SEVERITY_WARNING, f"track {i + 1} lost (sd {sd:.0f} m)")
             else:
                 self._say(codec.MAV_SEVERITY_INFO, f"track {i + 1} reacquired (sd {sd:.0f} m)")
-            self.d._event(now_s, f"track {i + 1} {change}")
+            self.d._event(now_s, f"track {i + 1} {change}", track=i, change=change)
         if self.watch.all_lost and self.tracking and not self.acted:
             self.acted = True
             self._lost_action(now_s, means)
@@ -163,7 +165,7 @@ class Desk:
         self.counts["roi"] += 1
         self.tracking, self.loiter_ne_m, self.acted = True, None, False
         self._say(codec.MAV_SEVERITY_INFO, f"ROI: track {i + 1} at {north:.0f} N {east:.0f} E m")
-        d._event(now_s, f"roi: track {i + 1}", north_m=north, east_m=east)
+        d._event(now_s, f"roi: track {i + 1}", track=i, roi_ne_m=[north, east])
         if now_s is not None:
             d.handover.resume(now_s)
 

@@ -121,9 +121,13 @@ class MapPublisher:
     _next_tracks_s: float = -math.inf
 
     @classmethod
-    def from_config(cls, publish_cfg) -> MapPublisher:
+    def from_config(cls, publish_cfg, profile: str = "ardupilot") -> MapPublisher:
+        """The ``publish`` rates; no ADSB_VEHICLE to PX4 unless ``adsb_on_px4`` (its traffic
+        check takes the tracks for aircraft)."""
         on = publish_cfg.enabled
-        return cls(publish_cfg.geo_status_hz if on else 0.0, publish_cfg.tracks_hz if on else 0.0)
+        tracks = on and (profile != "px4" or publish_cfg.adsb_on_px4)
+        return cls(publish_cfg.geo_status_hz if on else 0.0,
+                   publish_cfg.tracks_hz if tracks else 0.0)
 
     def due(self, now_s: float) -> tuple[bool, bool]:
         """(geo status due, tracks due) at ``now_s``; each due one is scheduled on."""

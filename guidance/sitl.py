@@ -251,13 +251,13 @@ def _operator_marks(daemon: dict, path: np.ndarray) -> tuple[list, list]:
     zero = samples[0]["t_s"] - samples[0]["boot_s"] if samples else 0.0
     lost, spans, rois = set(), [], []
     for e in daemon["events"]:
-        what, t = e["event"], (e["t_s"] or 0.0) - zero
-        if what.startswith("roi:") and "north_m" in e:
-            rois.append((e["north_m"], e["east_m"]))
-        if not (what.startswith("track ") and what.split()[-1] in ("lost", "reacquired")):
+        t = (e["t_s"] or 0.0) - zero
+        if "roi_ne_m" in e:
+            rois.append(tuple(e["roi_ne_m"]))
+        if e.get("change") not in ("lost", "reacquired"):
             continue
         was = bool(lost)
-        (lost.add if what.endswith("lost") else lost.discard)(what.split()[1])
+        (lost.add if e["change"] == "lost" else lost.discard)(e["track"])
         if lost and not was:
             spans.append([t, math.inf])
         elif was and not lost:

@@ -358,13 +358,15 @@ def test_the_map_marks_lost_periods_and_roi_cues(tmp_path):
     from guidance.sitl import _operator_marks
     path = np.array([[t, 10.0 * t, 0.0] for t in range(0, 101, 5)], float)   # boot time
     daemon = {"samples": [{"t_s": 1000.0, "boot_s": 0.0, "means": [[0, 0]]}],
-              "events": [{"t_s": 1020.0, "event": "track 1 lost"},
-                         {"t_s": 1030.0, "event": "track 2 lost"},
-                         {"t_s": 1040.0, "event": "track 1 reacquired"},
-                         {"t_s": 1050.0, "event": "track 2 reacquired"},
-                         {"t_s": 1060.0, "event": "roi: track 2", "north_m": 5.0,
-                          "east_m": -7.0},
-                         {"t_s": 1090.0, "event": "track 2 lost"}]}
+              "events": [{"t_s": 1020.0, "event": "track 1 lost", "track": 0, "change": "lost"},
+                         {"t_s": 1030.0, "event": "track 2 lost", "track": 1, "change": "lost"},
+                         {"t_s": 1040.0, "event": "track 1 reacquired", "track": 0,
+                          "change": "reacquired"},
+                         {"t_s": 1050.0, "event": "track 2 reacquired", "track": 1,
+                          "change": "reacquired"},
+                         {"t_s": 1060.0, "event": "roi: track 2", "track": 1,
+                          "roi_ne_m": [5.0, -7.0]},
+                         {"t_s": 1090.0, "event": "track 2 lost", "track": 1, "change": "lost"}]}
     lost, rois = _operator_marks(daemon, path)
     assert [seg[:, 0].tolist() for seg in lost] == [[200.0, 250.0, 300.0, 350.0, 400.0,
                                                     450.0, 500.0], [900.0, 950.0, 1000.0]]
@@ -391,3 +393,14 @@ def test_a_second_loss_after_letting_go_asks_for_nothing_more():
     texts = [text for _, text in gcs.texts()]
     assert texts.count("all tracks lost: RTL") == 1
     assert modes == [11.0] and rig.sim.autopilot.mode == "RTL"
+
+
+def test_no_tracks_as_adsb_to_px4_unless_asked():
+    from guidance.config import PublishConfig
+    from guidance.operator import MapPublisher
+    assert MapPublisher.from_config(PublishConfig(), "ardupilot").tracks_hz == 1.0
+    assert MapPublisher.from_config(PublishConfig(), "px4").tracks_hz == 0.0
+    assert MapPublisher.from_config(PublishConfig(adsb_on_px4=True), "px4").tracks_hz == 1.0
+    assert MapPublisher.from_config(PublishConfig(), "px4").geo_status_hz == 1.0
+    off = MapPublisher.from_config(PublishConfig(enabled=False), "ardupilot")
+    assert (off.geo_status_hz, off.tracks_hz) == (0.0, 0.0)
