@@ -53,9 +53,15 @@ tracker:
                                 #   detection falls outside once in 1000, clutter is off anyway
   neg_info_points: 256          # SPEC (robust item 2): 256 fixed Sobol points for the
                                 #   "looked and saw nothing" update
+  ring_components: 0            # ours, lookahead mode only: a track whose velocity is
+                                #   unknown (the cue's, a ROI's, a restart's) as a ring of
+                                #   this many Gaussians over its heading, with the prior's
+                                #   mean and covariance (guidance.tracker.ring); 0: one
+                                #   Gaussian
 
 planner:
-  kind: nbo                     # ours: NBO global search; slsqp = the fmincon-like baseline
+  kind: nbo                     # ours: NBO global search; slsqp = the fmincon-like baseline;
+                                #   clairvoyant = NBO on the true targets (in process only)
   step_s: 2.0                   # paper VII: planning step T = 2 s
   horizon_steps: 6              # paper VII: horizon H = 6 steps (12 s)
   replan_period_s: 4.0          # paper VII: apply u0 and u1 (4 s), then replan

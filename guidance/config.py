@@ -118,13 +118,21 @@ class TrackerConfig(Section):
     accel_noise_var_m2_s4: float = field_(0.1, lo=0.0, lo_open=True, hi=100.0)
     gate_prob: float = field_(0.999, lo=0.5, hi=0.999999)
     neg_info_points: int = field_(256, lo=16, hi=4096)
+    # lookahead mode: a track whose velocity is unknown (the cue's, a ROI's, a restart's) is
+    # a ring of this many Gaussians over its heading (guidance.tracker.ring); 0: one Gaussian
+    ring_components: int = field_(0, added=True, lo=0, hi=64)
+
+    def _check_rules(self) -> None:
+        if self.ring_components in (1, 2):
+            raise ConfigError("tracker.ring_components: must be 0 (no ring) or 3 to 64, got "
+                              f"{self.ring_components}")
 
 
 @dataclass(frozen=True)
 class PlannerConfig(Section):
     SECTION: ClassVar[str] = "planner"
     kind: str = field_("nbo", choices=("nbo", "slsqp", "lead_pursuit", "vector_field",
-                                    "greedy_worst", "straight_level"))
+                                    "greedy_worst", "straight_level", "clairvoyant"))
     step_s: float = field_(2.0, lo=0.0, lo_open=True, hi=60.0)
     horizon_steps: int = field_(6, lo=1, hi=20)
     replan_period_s: float = field_(4.0, lo=0.0, lo_open=True)
@@ -275,6 +283,12 @@ class Config(Section):
         """robust and lookahead: the plans expect detection (p_vis) and the tracker takes
         negative information; paper: neither."""
         return self.mode != "paper"
+
+    @property
+    def ring_components(self) -> int:
+        """Components of a velocity-unknown track's ring: ``tracker.ring_components`` in
+        lookahead mode, 0 (one Gaussian) in paper and robust."""
+        return self.tracker.ring_components if self.mode == "lookahead" else 0
 
     def _check_rules(self) -> None:
         """The rules between sections (each section has checked its own keys already)."""

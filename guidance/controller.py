@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance.config import Config, with_overrides
+from guidance.config import Config, ConfigError, with_overrides
 from guidance.cue import CueError, Prior
 from guidance.models.camera import CameraGeometry, footprint_corners_ned_m
 from guidance.planner import Belief, PlanResult, make_planner, shift_plan
@@ -58,7 +58,11 @@ class PlanStamp:
 class GuidanceController:
     """Tracker + planner + the replanning schedule, on vehicle seconds."""
 
-    def __init__(self, cfg: Config, prior: Prior):
+    def __init__(self, cfg: Config, prior: Prior, knows_truth: bool = False):
+        if cfg.planner.kind == "clairvoyant" and not knows_truth:
+            raise ConfigError("planner.kind: clairvoyant plans on the true target states, "
+                              "which only an in-process run knows (guidance mission, guidance "
+                              "experiment); in flight use nbo or a baseline")
         self.cfg = cfg
         self.set_prior(prior)
         pl = cfg.planner
@@ -206,11 +210,12 @@ class GuidanceController:
         (2,) to drift in (None, or ``planner.wind_aware`` false: still air); warm-started from
         the previous plan advanced to now. ``loiter_ne_m`` (north, east): an orbit about that
         point instead (the vector-field law; a lost target's ``loiter``)."""
-        means, covs = self.tracker.predicted(t_s)
+        means, covs, weights, owner = self.tracker.planning_components(t_s)   # rings: parts
         kind = None
         if loiter_ne_m is not None:
             means = np.array([[loiter_ne_m[0], loiter_ne_m[1], 0.0, 0.0]])
             covs, kind = np.eye(4)[None], "vector_field"
+            weights, owner = np.ones(1), np.zeros(1, dtype=int)
         warm = None
         if self.plan is not None:
             steps = int(round((t_s - self.plan.t_s) / self.step_s))
@@ -218,7 +223,7 @@ class GuidanceController:
         fps = self.frames_per_step(t_s)
         wind = np.zeros(2) if wind_ne_m_s is None or not self.cfg.planner.wind_aware \
             else np.asarray(wind_ne_m_s, float)
-        belief = Belief(np.asarray(uav, float), means, covs, wind)
+        belief = Belief(np.asarray(uav, float), means, covs, wind, weights, owner)
         result = self.planner_for(fps, height_m, turn_factor, kind).plan(belief, warm)
         self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
                               belief, warm)

@@ -26,6 +26,7 @@ import numpy as np
 from guidance.config import Config, whole_ticks
 from guidance.controller import TIME_EPS_S, GuidanceController, PlanStamp
 from guidance.flight_metrics import run_metrics
+from guidance.tracker.truth import TruthTracker
 from sim_vehicle.vehicle import SimWorld
 
 PlanObserver = Callable[[PlanStamp], None]
@@ -66,8 +67,10 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
     n_ticks = int(round(cfg.scenario.duration_s / dt))
 
     world = SimWorld(cfg, seed, dt_s=dt)
-    ctl = GuidanceController(cfg, world.prior())
+    ctl = GuidanceController(cfg, world.prior(), knows_truth=True)
     ctl.start(0.0)
+    if cfg.planner.kind == "clairvoyant":          # the physical limit: plans on the truth
+        ctl.tracker = TruthTracker(cfg, lambda: world.targets, world.prior().covs, 0.0)
     errors, detected, frame_t, plan_s = [], [], [], []
     hist = {"t_s": [], "uav": [], "targets": [], "means": [], "detected": [], "footprint": []}
 

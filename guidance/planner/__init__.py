@@ -13,7 +13,8 @@ __all__ = ["Belief", "CostModel", "NBOPlanner", "PlanResult", "Problem", "SLSQPP
 
 def make_planner(cfg: Config, frames_per_step: int = 1, turn_factor: float = 1.0):
     """The planner that ``cfg.planner.kind`` names, on the cost model of ``cfg`` (with the
-    airframe's turn factor k, ``CostModel.from_config``)."""
+    airframe's turn factor k, ``CostModel.from_config``); ``clairvoyant`` is NBO, given the
+    truth by ``guidance.mission`` (``guidance.tracker.truth``)."""
     model = CostModel.from_config(cfg, frames_per_step=frames_per_step, turn_factor=turn_factor)
     if cfg.planner.kind == "slsqp":
         return SLSQPPlanner(model)

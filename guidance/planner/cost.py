@@ -130,16 +130,22 @@ def visible_reach_m(alt_m, max_bank_rad, tan_w, tan_h):
 
 
 @njit(cache=True)
-def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, fuel_v,
-               fuel_level, fuel_banked, unit_pts, n_outer, reach_m, out_cost, traj_out,
-               trace_out):
+def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, spread, q_mat,
+               q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m, out_cost,
+               traj_out, trace_out):
     """Cost (n,) of candidate control sequences ``controls (n, H, 2)``.
 
     uav0 (4,) = (north_m, east_m, speed_m_s, heading_rad) at plan time (the airspeed and the
     air heading); wind_ne (2,) the wind the UAV drifts in over the horizon (m/s, where the
     air blows towards; zeros: the paper's still air, an exact zero added);
     nominal_pos (H + 1 + tail, n_t, 2) nominal target positions at steps 0..H, then at the
-    tail's steps; cov0 (n_t, 4, 4) track covariances at plan time; q_mat (4, 4) process noise
+    tail's steps; cov0 (n_t, 4, 4) track covariances at plan time; weights (n_t,) what each
+    counts (1 for a track; a ring's components their weights, summing to 1 per track: the
+    cost is then the expected trace over the mixture); owner (n_t,) the track of each row, a
+    ring's rows one after the other; spread (H + 1 + tail, n_t) a ring's
+    spread at each step (the trace of its components' means about the mixture's; 0 for a
+    track), which counts for a component until it is found: ``w_k (1 - p_found_k) spread``,
+    ``p_found_k`` from the expected detections along the plan; q_mat (4, 4) process noise
     over one step, q_tail (4, 4) over one tail step;
     prm (N_PRM,) packed scalars (``I_*``); fuel_* Table I arrays;
     traj_out (n_rec, H + 1, 4) and trace_out (n_rec, H, n_t) are filled for the first
@@ -157,6 +163,8 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, f
     p = np.empty((n_t, 4, 4))
     pm = np.empty((4, 4))
     seen = np.empty(n_t, dtype=np.bool_)
+    pv = np.empty(n_t)                     # p_vis of each row's last look
+    unfound = np.empty(n_t)                # a ring component's probability of no detection yet
     for c in range(n):
         un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
         if c < n_rec:
@@ -164,6 +172,7 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, f
             traj_out[c, 0, 2], traj_out[c, 0, 3] = uv, uh
         for t in range(n_t):
             seen[t] = False
+            unfound[t] = 1.0
             for a in range(4):
                 for b in range(4):
                     p[t, a, b] = cov0[t, a, b]
@@ -182,20 +191,19 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, f
             ch, sh = math.cos(uh), math.sin(uh)
             for t in range(n_t):
                 tr = _look(p, pm, t, dt, q_mat, nominal_pos[k + 1, t, 0],
-                           nominal_pos[k + 1, t, 1], un, ue, cb, sb, ch, sh, seen, robust,
-                           prm, unit_pts, n_outer, reach_m)
-                trace_sum += tr
+                           nominal_pos[k + 1, t, 1], un, ue, cb, sb, ch, sh, seen, pv,
+                           robust, prm, unit_pts, n_outer, reach_m)
+                trace_sum += weights[t] * tr
+                if spread[k + 1, t] > 0.0:
+                    unfound[t] *= 1.0 - pv[t]
+                    trace_sum += weights[t] * unfound[t] * spread[k + 1, t]
                 if c < n_rec:
                     trace_out[c, k, t] = tr
         end = horizon
         if tail_n > 0:                     # lookahead: the base law flies on (cost-to-go)
             tail_trace, tail_power = 0.0, 0.0
             for j in range(tail_n):
-                worst, q_idx = -1.0, 0       # aim: the most uncertain track, a step ahead
-                for t in range(n_t):
-                    tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
-                    if tr > worst:
-                        worst, q_idx = tr, t
+                q_idx = _aim_row(p, weights, owner, unfound, spread[horizon + j])
                 ia = horizon + min(j + 2, tail_n)
                 accel, bank = pursuit_control(un, ue, uv, uh, nominal_pos[ia, q_idx, 0],
                                               nominal_pos[ia, q_idx, 1], wind_ne[0],
@@ -207,41 +215,85 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, f
                 cb, sb = math.cos(bank), math.sin(bank)
                 ch, sh = math.cos(uh), math.sin(uh)
                 for t in range(n_t):
-                    tail_trace += _look(p, pm, t, tail_dt, q_tail,
+                    tail_trace += weights[t] * _look(p, pm, t, tail_dt, q_tail,
                                         nominal_pos[horizon + j + 1, t, 0],
                                         nominal_pos[horizon + j + 1, t, 1], un, ue, cb, sb,
-                                        ch, sh, seen, robust, prm, unit_pts, n_outer, reach_m)
+                                        ch, sh, seen, pv, robust, prm, unit_pts, n_outer,
+                                        reach_m)
+                    if spread[horizon + j + 1, t] > 0.0:
+                        unfound[t] *= 1.0 - pv[t]
+                        tail_trace += weights[t] * unfound[t] * spread[horizon + j + 1, t]
             # per second as the horizon's steps: traces every dt, the power over H dt
             trace_sum += tail_trace * (tail_dt / dt)
             power_sum += tail_power * (tail_dt / dt)
             end = horizon + tail_n
-        # weighted trace penalty on the worst never-seen target
+        # weighted trace penalty on the worst never-seen target (a ring's rows are one:
+        # seen if any row is, its trace the mixture's, its D to the nearest row)
         wtp = 0.0
-        worst = -1.0
-        q_idx = -1
-        for t in range(n_t):
-            if not seen[t]:
-                tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
-                if tr > worst:
-                    worst, q_idx = tr, t
-        if q_idx >= 0:
-            dn = nominal_pos[end, q_idx, 0] - un
-            de = nominal_pos[end, q_idx, 1] - ue
-            ch, sh = math.cos(uh), math.sin(uh)
-            along = abs(ch * dn + sh * de) - alt * tan_h
-            cross = abs(-sh * dn + ch * de) - alt * tan_w
-            dist = math.sqrt(max(along, 0.0) ** 2 + max(cross, 0.0) ** 2)   # MDO, D
-            wtp = gamma * dist * worst
+        worst, worst_d = -1.0, 0.0
+        ch, sh = math.cos(uh), math.sin(uh)
+        t = 0
+        while t < n_t:
+            last = t
+            while last + 1 < n_t and owner[last + 1] == owner[t]:
+                last += 1
+            any_seen, tr, dist = False, 0.0, np.inf
+            for r in range(t, last + 1):
+                any_seen = any_seen or seen[r]
+                tr += weights[r] * (p[r, 0, 0] + p[r, 1, 1] + p[r, 2, 2] + p[r, 3, 3])
+                dist = min(dist, _mdo(nominal_pos[end, r, 0] - un, nominal_pos[end, r, 1] - ue,
+                                      ch, sh, alt * tan_h, alt * tan_w))
+            if last > t:
+                tr += spread[end, t]
+            if not any_seen and tr > worst:
+                worst, worst_d = tr, dist
+            t = last + 1
+        if worst >= 0.0:
+            wtp = gamma * worst_d * worst
         out_cost[c] = lam1 * trace_sum + lam2 * power_sum / horizon + wtp
 
 
 @njit(cache=True)
-def _look(p, pm, t, dt, q_mat, mn, me, un, ue, cb, sb, ch, sh, seen, robust, prm, unit_pts,
-          n_outer, reach_m):
+def _aim_row(p, weights, owner, unfound, spread):
+    """The tail's aim: the most uncertain track (a ring's trace the mixture's: its rows'
+    weighted traces and their unfound spread), and of a ring its row most worth finding."""
+    n_t = p.shape[0]
+    worst, q_idx = -1.0, 0
+    t = 0
+    while t < n_t:
+        last = t
+        while last + 1 < n_t and owner[last + 1] == owner[t]:
+            last += 1
+        total, best, row = 0.0, -1.0, t
+        for r in range(t, last + 1):
+            tr = weights[r] * (p[r, 0, 0] + p[r, 1, 1] + p[r, 2, 2] + p[r, 3, 3]
+                               + unfound[r] * spread[r])
+            total += tr
+            if tr > best:
+                best, row = tr, r
+        if total > worst:
+            worst, q_idx = total, row
+        t = last + 1
+    return q_idx
+
+
+@njit(cache=True)
+def _mdo(dn, de, ch, sh, half_along, half_cross):
+    """D of the WTP: from the UAV to the nearest wings-level pose (its heading's cosine and
+    sine ch, sh) that sees a ground point (dn, de) away, the footprint's half sides given."""
+    along = abs(ch * dn + sh * de) - half_along
+    cross = abs(-sh * dn + ch * de) - half_cross
+    return math.sqrt(max(along, 0.0) ** 2 + max(cross, 0.0) ** 2)
+
+
+@njit(cache=True)
+def _look(p, pm, t, dt, q_mat, mn, me, un, ue, cb, sb, ch, sh, seen, pv, robust, prm,
+          unit_pts, n_outer, reach_m):
     """Track ``t``'s covariance ``p[t]`` over one step of ``dt`` and the nominal look at its
     end (the camera at ``(un, ue)``, roll and yaw cosines and sines given; the nominal target
     at ``(mn, me)``): predicted, then updated with the expected detection; ``seen[t]`` set if
-    the nominal position is in view. Returns the trace of the updated covariance."""
+    the nominal position is in view, ``pv[t]`` the look's detection weight (p_vis, or 0/1 in
+    paper mode). Returns the trace of the updated covariance."""
     # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
     for a in range(2):
         for b in range(2):
@@ -263,6 +315,7 @@ def _look(p, pm, t, dt, q_mat, mn, me, un, ue, cb, sb, ch, sh, seen, robust, prm
                              sh, tan_w, tan_h, unit_pts, n_outer, reach_m)
     else:
         w = 1.0 if vis else 0.0
+    pv[t] = w
     if w > 0.0:
         frames = prm[I_FRAMES]
         r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC], prm[I_ANGLE_SIG],

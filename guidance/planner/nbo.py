@@ -93,15 +93,17 @@ class NBOPlanner:
             extra = self._random[: st.population - len(pop)]
             pop = np.concatenate([pop, extra])
             fpop = np.concatenate([fpop, problem.cost(extra * self._scale)])
-        n_t = min(len(belief.track_means), 1 + MAX_EXTRA_TARGETS)
+        n_t = min(belief.n_tracks, 1 + MAX_EXTRA_TARGETS)
         gens = st.generations + (n_t - 1) * st.generations_per_extra_target
         if gens > 0:
             m = self.model
             done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
                     self._cross[:gens], st.stall_generations, belief.uav, belief.wind_ne_m_s,
-                    problem.nominal_pos, problem.cov0, m.q_mat, m.q_tail, m.prm,
-                    m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
-                    m.reach_m)
+                    problem.nominal_pos, problem.cov0, belief.track_weights, belief.track_owner,
+                    problem.spread,
+                    m.q_mat,
+                    m.q_tail, m.prm, m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w,
+                    m.unit_pts, m.n_outer, m.reach_m)
             problem.n_evals += st.population * done
         i = int(np.argmin(fpop))
         xb, fb = self._polish(problem, pop[i].copy(), float(fpop[i]))
@@ -136,7 +138,8 @@ class NBOPlanner:
 
 @njit(cache=True)
 def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_pos, cov0,
-            q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m):
+            weights, owner, spread, q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked,
+            unit_pts, n_outer, reach_m):
     """Differential evolution, current-to-best/1/bin, on normalised controls in [-1, 1].
 
     pop (n, H, 2) and fpop (n,) are improved in place over ``r12.shape[0]`` generations;
@@ -166,9 +169,9 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_po
                         x = min(1.0, max(-1.0, x))
                     trial[i, k, j] = x
                     phys[i, k, j] = x * scale[j]
-        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, q_mat, q_tail, prm, fuel_v,
-                     fuel_level, fuel_banked, unit_pts, n_outer, reach_m, ft, no_traj,
-                     no_trace)
+        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, weights, owner, spread, q_mat,
+                     q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m,
+                     ft, no_traj, no_trace)
         for i in range(n):
             if ft[i] < fpop[i]:
                 fpop[i] = ft[i]
@@ -225,7 +228,10 @@ def _base_law(problem: Problem, model: CostModel) -> np.ndarray:
     f[0, 2] = f[1, 3] = dt
     seq = np.empty((h, 2))
     for k in range(h):
-        worst = int(np.argmax(np.trace(covs, axis1=1, axis2=2)))
+        value = problem.belief.track_weights * np.trace(covs, axis1=1, axis2=2)
+        owner = problem.belief.track_owner
+        track = max(np.unique(owner), key=lambda o: value[owner == o].sum())   # as the tail's
+        worst = int(np.flatnonzero(owner == track)[np.argmax(value[owner == track])])
         aim = problem.nominal_pos[min(k + 2, h), worst]
         seq[k] = K.pursuit_control(n, e, v, hd, aim[0], aim[1], wind_n, wind_e, dt, prm)
         n, e, v, hd = uav_step(n, e, v, hd, seq[k, 0], seq[k, 1], dt, prm[K.I_MIN_V],

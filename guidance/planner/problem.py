@@ -22,13 +22,18 @@ class Belief:
     uav (4,) = (north_m, east_m, speed_m_s, heading_rad): the airspeed and the air heading;
     track_means (n_t, 4) = [x, y, vx, vy] in local NED; track_covs (n_t, 4, 4); wind_ne_m_s
     (2,) the wind the plan drifts in (where the air blows towards; default zeros, the paper's
-    still air: ``planner.wind_aware`` false plans so in any wind).
+    still air: ``planner.wind_aware`` false plans so in any wind); track_weights (n_t,) what
+    each row counts for (default ones, a track each; a ring's components their weights, which
+    sum to 1 per track: ``guidance.tracker.ring``); track_owner (n_t,) the track each row
+    is part of (default: its own, 0..n_t - 1).
     """
 
     uav: np.ndarray
     track_means: np.ndarray
     track_covs: np.ndarray
     wind_ne_m_s: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    track_weights: np.ndarray | None = None
+    track_owner: np.ndarray | None = None
 
     def __post_init__(self):
         uav = np.asarray(self.uav, dtype=float)
@@ -47,10 +52,28 @@ class Belief:
         if not (np.all(np.isfinite(uav)) and np.all(np.isfinite(means))
                 and np.all(np.isfinite(covs)) and np.all(np.isfinite(wind))):
             raise ValueError("belief: values must be finite")
+        weights = np.ones(len(means)) if self.track_weights is None \
+            else np.asarray(self.track_weights, dtype=float)
+        if weights.shape != (len(means),) or not np.all(np.isfinite(weights)) \
+                or np.any(weights <= 0.0):
+            raise ValueError(f"belief.track_weights: expected {len(means)} positive weights, "
+                             f"got {self.track_weights!r}")
+        owner = np.arange(len(means)) if self.track_owner is None \
+            else np.asarray(self.track_owner, dtype=int)
+        if owner.shape != (len(means),):
+            raise ValueError(f"belief.track_owner: expected {len(means)} track numbers, got "
+                             f"{self.track_owner!r}")
+        object.__setattr__(self, "track_weights", weights)
+        object.__setattr__(self, "track_owner", owner)
         object.__setattr__(self, "wind_ne_m_s", wind)
         object.__setattr__(self, "uav", uav)
         object.__setattr__(self, "track_means", means)
         object.__setattr__(self, "track_covs", covs)
+
+    @property
+    def n_tracks(self) -> int:
+        """Tracks the rows stand for: the weights' sum, rounded (a ring's rows are one)."""
+        return max(1, round(float(self.track_weights.sum())))
 
 
 @dataclass
@@ -158,6 +181,8 @@ class Problem:
         # nominal means xi_{k+1} = F xi_k: positions at steps 0..H, (H + 1, n_t, 2)
         self.nominal_pos = np.ascontiguousarray(means[None, :, :2] + steps * means[None, :, 2:])
         self.cov0 = np.ascontiguousarray(belief.track_covs)
+        self.spread = ring_spread(self.nominal_pos, means[:, 2:], belief.track_weights,
+                                  belief.track_owner)
         self.n_evals = 0
         self._no_traj = np.zeros((0, h + 1, 4))
         self._no_trace = np.zeros((0, h, means.shape[0]))
@@ -182,6 +207,26 @@ class Problem:
         m = self.model
         self.n_evals += controls.shape[0]
         K.batch_cost(controls, self.belief.uav, self.belief.wind_ne_m_s, self.nominal_pos,
-                     self.cov0, m.q_mat, m.q_tail, m.prm,
+                     self.cov0, self.belief.track_weights,
+                     self.belief.track_owner, self.spread, m.q_mat, m.q_tail, m.prm,
                      m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
                      m.reach_m, out, traj, trace)
+
+
+def ring_spread(nominal_pos: np.ndarray, velocities: np.ndarray, weights: np.ndarray,
+                owner: np.ndarray) -> np.ndarray:
+    """(steps, n_t): at each step, the spread of each row's track, ``sum_k w_k |x_k - x|^2``
+    over its rows' nominal positions and velocities about their weighted mean (0 for a track
+    of one row)."""
+    out = np.zeros(nominal_pos.shape[:2])
+    for o in np.unique(owner):
+        rows = np.flatnonzero(owner == o)
+        if len(rows) < 2:
+            continue
+        w = weights[rows] / weights[rows].sum()
+        pos = nominal_pos[:, rows]                                   # (steps, k, 2)
+        d_pos = pos - np.einsum("k,skd->sd", w, pos)[:, None]
+        d_vel = velocities[rows] - w @ velocities[rows]
+        out[:, rows] = (np.einsum("k,skd->s", w, d_pos ** 2)
+                        + float(w @ np.sum(d_vel ** 2, axis=1)))[:, None]
+    return np.ascontiguousarray(out)

@@ -34,6 +34,7 @@ from guidance.tracker.negative_info import (
     fraction_in_view,
     standard_normal_points,
 )
+from guidance.tracker.ring import Ring, fold_ring, ring_prior
 
 # Floor of a track's per-frame detection probability: a stale track whose mean has left the
 # footprint can still claim a detection in its gate (a recovered target), never impossible.
@@ -78,6 +79,14 @@ class Tracker:
         self.restart_vel_var = cfg.scenario.init_vel_var_m2_s2
         self.unit_pts = standard_normal_points(cfg.tracker.neg_info_points)
         self.stats = TrackerStats(detections_per_track=[0] * len(self.means))
+        # lookahead: a track whose velocity is unknown is a ring of Gaussians (tracker.ring)
+        self.ring_components = cfg.ring_components
+        self.rings: list[Ring | None] = [self._ring(m, c) for m, c in zip(self.means,
+                                                                          self.covs,
+                                                                          strict=True)]
+
+    def _ring(self, mean: np.ndarray, cov: np.ndarray) -> Ring | None:
+        return ring_prior(mean, cov, self.ring_components) if self.ring_components else None
 
     @property
     def n_tracks(self) -> int:
@@ -87,6 +96,30 @@ class Tracker:
         """Track ``i`` starts anew from (mean, cov) at the tracker's time (a ROI)."""
         self.means[i] = mean
         self.covs[i] = cov
+        self.rings[i] = self._ring(self.means[i], self.covs[i])
+
+    def planning_components(self, t_s: float):
+        """What the planner searches at ``t_s``: means (n_c, 4), covariances (n_c, 4, 4),
+        weights (n_c,) and the track of each (n_c,): one component of weight 1 per ordinary
+        track, a ring's heavier components (``Ring.for_planner``) with weights that sum to 1
+        per track."""
+        means, covs = self.predicted(t_s)
+        if not any(r is not None for r in self.rings):
+            return means, covs, np.ones(len(means)), np.arange(len(means))
+        f, q = kalman.cv_matrices(t_s - self.t_s, self.accel_var)
+        out_m, out_c, out_w, out_o = [], [], [], []
+        for t, ring in enumerate(self.rings):
+            if ring is None:
+                out_m.append(means[t:t + 1])
+                out_c.append(covs[t:t + 1])
+                out_w.append(np.ones(1))
+            else:
+                r = ring.for_planner().predicted(f, q)
+                out_m.append(r.means)
+                out_c.append(r.covs)
+                out_w.append(r.weights)
+            out_o.append(np.full(len(out_w[-1]), t))
+        return tuple(np.concatenate(x) for x in (out_m, out_c, out_w, out_o))
 
     def predicted(self, t_s: float):
         """Track means and covariances predicted to ``t_s`` (the state is not changed)."""
@@ -109,6 +142,9 @@ class Tracker:
             self._reject(f"time {t_s} is before the tracker's {self.t_s}", n_det)
             return False
         means, covs = self.predicted(t_s)
+        if any(r is not None for r in self.rings):
+            f, q = kalman.cv_matrices(t_s - self.t_s, self.accel_var)
+            self.rings = [None if r is None else r.predicted(f, q) for r in self.rings]
         self.t_s = float(t_s)
         if frame is None:
             self.means, self.covs = means, covs
@@ -130,13 +166,24 @@ class Tracker:
         # per-track detection probability: P_D times the fraction of the track in view
         pd = np.empty(n_t)
         for t in range(n_t):
+            if self.rings[t] is not None:
+                continue
             frac, _ = fraction_in_view(means[t], covs[t], self.unit_pts, fp)
             pd[t] = np.clip(self.p_detect * frac, MIN_TRACK_P_DETECT, 1.0 - 1e-9)
         # hypotheses: per (track, detection) a Kalman update, inside the gate
         lik = np.zeros((n_t, n_d))
         gated = np.zeros((n_t, n_d), dtype=bool)
         upd = [[None] * n_d for _ in range(n_t)]
+        ring_looks = {}
         for t in range(n_t):
+            if self.rings[t] is not None:
+                ring_looks[t] = self._ring_looks(self.rings[t], z, r, fp)
+                frac, comp_lik, gated[t] = ring_looks[t][:3]
+                w = self.rings[t].weights
+                pd[t] = np.clip(self.p_detect * float(w @ frac), MIN_TRACK_P_DETECT,
+                                1.0 - 1e-9)
+                lik[t] = w @ comp_lik
+                continue
             for j in range(n_d):
                 m_post, c_post, y, s = kalman.update(means[t], covs[t], z[j], r[j])
                 if kalman.mahalanobis2(y, s) <= self.gate_d2:
@@ -150,6 +197,9 @@ class Tracker:
         beta = association_weights(lik, gated, pd, density)
         new_means, new_covs = means.copy(), covs.copy()
         for t in range(n_t):
+            if t in ring_looks:
+                new_means[t], new_covs[t] = self._fold_ring(t, ring_looks[t], beta[t], fp)
+                continue
             comps, weights = [], []
             miss_mean, miss_cov = means[t], covs[t]
             if self.negative_info:
@@ -178,10 +228,49 @@ class Tracker:
                 new_covs[t] = 0.0
                 new_covs[t, :2, :2] = r[j]                        # P = diag(R, sigma_v^2 I)
                 new_covs[t, 2, 2] = new_covs[t, 3, 3] = self.restart_vel_var
+                self.rings[t] = self._ring(new_means[t], new_covs[t])
                 claimed[t] = True
                 self.stats.restarts += 1
                 self.stats.detections_per_track[t] += 1
         return new_means, new_covs
+
+
+    def _ring_looks(self, ring: Ring, z: np.ndarray, r: np.ndarray, fp: np.ndarray):
+        """A ring track's look at a frame, per component: the fraction in view (K,), the
+        likelihood of each detection (K, n_d; 0 outside the component's gate), whether any
+        component gates each detection (n_d,), and the updates ``det[k][j]``."""
+        n_k, n_d = len(ring.weights), len(z)
+        frac = np.empty(n_k)
+        lik = np.zeros((n_k, n_d))
+        det = [[None] * n_d for _ in range(n_k)]
+        for k in range(n_k):
+            frac[k], _ = fraction_in_view(ring.means[k], ring.covs[k], self.unit_pts, fp)
+            for j in range(n_d):
+                m_post, c_post, y, s = kalman.update(ring.means[k], ring.covs[k], z[j], r[j])
+                if kalman.mahalanobis2(y, s) <= self.gate_d2:
+                    lik[k, j] = kalman.gaussian_likelihood(y, s)
+                    det[k][j] = (m_post, c_post)
+        return frac, lik, (lik > 0.0).any(axis=0), det
+
+    def _fold_ring(self, t: int, looks, beta_t: np.ndarray, fp: np.ndarray):
+        """Track ``t``'s ring after the frame (``ring.fold_ring``); its moments, and the ring
+        given up once one component carries the mass."""
+        frac, lik, _, det = looks
+        ring = self.rings[t]
+        miss = []
+        for k in range(len(ring.weights)):
+            m, c = ring.means[k], ring.covs[k]
+            if self.negative_info:
+                m, c, _ = condition_on_miss(m, c, self.unit_pts, fp, self.p_detect)
+            miss.append((m, c))
+        if np.all(self.p_detect * frac >= 1.0) and beta_t[-1] > 0.5:
+            self.stats.surprises += 1                  # every component was wholly in view
+            miss = [(m, c * SURPRISE_INFLATION) for m, c in miss]
+        if beta_t[:-1].sum() > 0.5:
+            self.stats.detections_per_track[t] += 1
+        ring = fold_ring(ring, miss, det, frac, lik, beta_t, self.p_detect)
+        self.rings[t] = None if ring.collapsed() else ring
+        return ring.moments()
 
 
 def _moment_match(comps, weights: np.ndarray):

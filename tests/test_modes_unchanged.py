@@ -1,0 +1,31 @@
+"""``paper`` and ``robust`` stay bit for bit as they were (the brief): six 80 s missions
+against the figures the code gave before the ring and the weighted rows came in (commit
+6da770f, run on this project's CI machine kind). ``lookahead`` at its defaults is held too,
+so that a change to it is made on purpose, with these figures updated in the same commit.
+A tolerance of 1e-12 relative leaves room for the last bit of a different BLAS, nothing more.
+"""
+
+import pytest
+
+from guidance.config import config_from_dict
+from guidance.mission import run_mission
+
+# (mode, targets, altitude m, lambda2, seed, energy Wh, mean error m)
+BEFORE = [
+    ('paper', 1, 500.0, 0.0, 0, 2.5005616941495132, 56.988865175986746),
+    ('paper', 2, 1000.0, 15.0, 1, 2.5420922482799546, 14.10014233638979),
+    ('robust', 1, 200.0, 20.0, 2, 2.407100068814813, 20.414822448679246),
+    ('robust', 2, 200.0, 0.0, 3, 2.634233345488184, 41.500284245730484),
+    ('lookahead', 1, 500.0, 400.0, 4, 2.2620803223070913, 4.779936102081682),
+    ('lookahead', 2, 200.0, 400.0, 5, 2.542860463407919, 182.90444271286378),
+]
+
+
+@pytest.mark.scenario
+@pytest.mark.parametrize("mode,n,alt,lambda2,seed,energy_wh,error_m", BEFORE)
+def test_a_mission_flies_as_it_did(mode, n, alt, lambda2, seed, energy_wh, error_m):
+    cfg = config_from_dict({"mode": mode, "scenario": {"n_targets": n, "altitude_m": alt,
+                            "duration_s": 80.0}, "planner": {"lambda2": lambda2}})
+    r = run_mission(cfg, seed)
+    assert r.energy_wh == pytest.approx(energy_wh, rel=1e-12)
+    assert r.error_m_mean == pytest.approx(error_m, rel=1e-12)
