@@ -120,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--rebuild-corpus", action="store_true",
                     help="regenerate the corpus and its reference optima first (slow: all "
                          "cores, several minutes)")
+    bp.add_argument("--extend-corpus", action="store_true",
+                    help="add the states of the configurations the corpus lacks (a new "
+                         "mode's), with their reference optima; the stored ones are kept")
     bp.add_argument("--corpus", metavar="FILE", help="corpus file (default: the packaged "
                                                      "guidance/data/bench_corpus.json)")
     bp.add_argument("--repeats", type=argtypes.repeat_count, default=5, metavar="N",
@@ -229,9 +232,16 @@ def cmd_bench_planner(args) -> int:
 
     path = args.corpus or bench.CORPUS_PATH
     t0 = time.perf_counter()
-    if args.rebuild_corpus:
-        print(f"rebuilding the bench corpus into {path} (several minutes)", file=sys.stderr)
-        doc = bench.build_corpus(processes=args.processes)
+    if args.rebuild_corpus or args.extend_corpus:
+        keep = None
+        if args.extend_corpus and not args.rebuild_corpus:
+            try:
+                keep = bench.read_corpus(path)
+            except ValueError as exc:
+                raise UsageError(f"guidance bench planner: {exc}") from None
+        print(f"{'extending' if keep else 'rebuilding'} the bench corpus into {path} (several "
+              "minutes)", file=sys.stderr)
+        doc = bench.build_corpus(processes=args.processes, keep=keep)
         bench.save_corpus(doc, path)
         print(f"corpus rebuilt: {len(doc['states'])} states in "
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)

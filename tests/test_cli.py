@@ -212,7 +212,7 @@ def test_corpus_shape(corpus):
     two = sum(st.n_targets == 2 for st in corpus)
     assert 0.4 <= two / len(corpus) <= 0.6
     assert any(st.in_view for st in corpus) and any(not st.in_view for st in corpus)
-    assert {st.mode for st in corpus} == {"robust", "paper"}
+    assert {st.mode for st in corpus} == {"robust", "paper", "lookahead"}
     assert {st.altitude_m for st in corpus} == {200.0, 500.0, 1000.0}
     assert meta["reference"]["popsize"] == 40 and meta["reference"]["maxiter"] == 400
 
@@ -253,6 +253,27 @@ def test_bench_cli_json_on_a_small_corpus(tmp_path, capsys):
     assert res["n_states"] == len(doc["states"])
     assert np.isfinite([res[k] for k in bench.SPEC_KEYS]).all()
     assert "plan time, ms" in captured.out             # the table came before the JSON
+
+
+@pytest.mark.scenario
+def test_extending_the_corpus_runs_only_what_it_lacks():
+    """A stored corpus is kept state for state; a configuration it lacks is run and
+    searched (a tiny reference budget here), and its states come back in the grid's order."""
+    doc = bench.read_corpus()
+    label = "lookahead-n1-alt500-l1:400"
+    lacking = {"meta": doc["meta"],
+               "states": [st for st in doc["states"] if st["config_label"] != label]}
+    out = bench.build_corpus(processes=1, log=None, keep=lacking, popsize=2, maxiter=2,
+                             seeds=(0,))
+    assert [st["id"] for st in out["states"]] == [st["id"] for st in doc["states"]]
+    kept = {st["id"]: st for st in lacking["states"]}
+    for st in out["states"]:
+        if st["config_label"] == label:
+            assert st["reference"]["seed"] == 0            # searched now
+            assert st["track_means"] == next(d for d in doc["states"]
+                                             if d["id"] == st["id"])["track_means"]
+        else:
+            assert st == kept[st["id"]]                    # kept as stored
 
 
 @pytest.mark.unit

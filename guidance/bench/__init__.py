@@ -22,6 +22,7 @@ from guidance.bench.corpus import (
     corpus_meta,
     cost_model,
     load_corpus,
+    read_corpus,
     save_corpus,
     stderr_log,
 )
@@ -30,7 +31,8 @@ from guidance.bench.report import SPEC_KEYS, format_table, summarise
 
 __all__ = ["CORPUS_PATH", "CORPUS_VERSION", "REL_TOL_REF", "SPEC_KEYS", "BenchState",
            "build_corpus", "collect_states", "corpus_configs", "corpus_meta", "cost_model",
-           "format_table", "load_corpus", "measure", "run_bench", "save_corpus", "summarise"]
+           "format_table", "load_corpus", "measure", "read_corpus", "run_bench", "save_corpus",
+           "summarise"]
 
 
 def run_bench(corpus: Sequence[BenchState], repeats: int = 5, baseline_repeats: int = 5,

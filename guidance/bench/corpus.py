@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import os
 import sys
 import time
@@ -34,13 +33,16 @@ from guidance.planner import Belief, CostModel
 CORPUS_PATH = Path(__file__).parent.parent / "data" / "bench_corpus.json"
 CORPUS_VERSION = 1
 
-# the corpus grid (SPEC, "burn ratios" and "altitude"; both modes; one and two targets)
-MODES = ("robust", "paper")
+# the corpus grid (SPEC, "burn ratios" and "altitude"; every mode; one and two targets);
+# lookahead's ratios are its own (its cost counts 44 s of flight, robust's 12 s)
+MODES = ("robust", "paper", "lookahead")
 N_TARGETS = (1, 2)
 ALTITUDES_M = (200.0, 500.0, 1000.0)
 LAMBDA1 = 1.0
-LAMBDA2S = (0.0, 5.0, 15.0)
+LAMBDA2S = {"robust": (0.0, 5.0, 15.0), "paper": (0.0, 5.0, 15.0),
+            "lookahead": (0.0, 150.0, 400.0)}
 DURATION_S = 120.0           # shortened runs: 30 plans each, states spread over the run
+STATES_PER_RUN = 6           # (j + 1/2) / 6 of the way through each run
 
 # the reference optimum (guidance.planner.reference.reference_optimum), best of the seeds
 REF_POPSIZE, REF_MAXITER, REF_SEEDS = 40, 400, (0, 1)
@@ -82,7 +84,9 @@ class BenchState:
 def corpus_configs() -> list[tuple[str, Config]]:
     """The grid of (label, config) the corpus is drawn from, in a fixed order."""
     out = []
-    for mode, n, alt, l2 in itertools.product(MODES, N_TARGETS, ALTITUDES_M, LAMBDA2S):
+    grid = [(m, n, a, l2) for m in MODES
+            for n, a, l2 in itertools.product(N_TARGETS, ALTITUDES_M, LAMBDA2S[m])]
+    for mode, n, alt, l2 in grid:
         label = f"{mode}-n{n}-alt{alt:g}-l{LAMBDA1:g}:{l2:g}"
         cfg = config_from_dict({
             "mode": mode,
@@ -96,6 +100,17 @@ def corpus_configs() -> list[tuple[str, Config]]:
 def config_seed(label: str) -> int:
     """The run seed of one configuration: a hash of its label (stable under reordering)."""
     return zlib.crc32(label.encode()) % 1_000_000
+
+
+BELIEF_KEYS = ("uav", "track_means", "track_covs", "track_weights", "track_owner")
+
+
+def _belief(st: dict) -> Belief:
+    """A stored state's belief (weights and owners: a ring's rows; absent: one per track)."""
+    opt = (st.get("track_weights"), st.get("track_owner"))
+    return Belief(np.array(st["uav"]), np.array(st["track_means"]), np.array(st["track_covs"]),
+                  track_weights=None if opt[0] is None else np.array(opt[0]),
+                  track_owner=None if opt[1] is None else np.array(opt[1]))
 
 
 def cost_model(cfg: Config) -> CostModel:
@@ -113,12 +128,13 @@ def means_in_view(cfg: Config, belief: Belief) -> np.ndarray:
                                  geo.tan_half_h)) for m in belief.track_means])
 
 
-def collect_states(n_states_min: int = 200) -> list[dict]:
-    """Belief states (JSON-ready dicts, no reference yet) spread over one run per config."""
+def collect_states(per_config: int = STATES_PER_RUN,
+                   labels: Sequence[str] | None = None) -> list[dict]:
+    """Belief states (JSON-ready dicts, no reference yet) spread over one run per config
+    (of those ``labels`` only, if given)."""
     from guidance.mission import run_mission
 
-    grid = corpus_configs()
-    per_config = math.ceil(n_states_min / len(grid))
+    grid = [(lab, cfg) for lab, cfg in corpus_configs() if labels is None or lab in labels]
     states = []
     for label, cfg in grid:
         seed = config_seed(label)
@@ -126,8 +142,8 @@ def collect_states(n_states_min: int = 200) -> list[dict]:
         run_mission(cfg, seed, observer=plans.append)
         n_plans = len(plans)
         if per_config > n_plans:
-            raise ValueError(f"n_states_min: at most {n_plans * len(grid)} with runs of "
-                             f"{DURATION_S:g} s, got {n_states_min}")
+            raise ValueError(f"states per run: at most {n_plans} with runs of "
+                             f"{DURATION_S:g} s, got {per_config}")
         # evenly spread over the run, clear of both ends: (j + 1/2) n_plans / per_config
         picks = [int((j + 0.5) * n_plans / per_config) for j in range(per_config)]
         for p in picks:
@@ -143,6 +159,8 @@ def collect_states(n_states_min: int = 200) -> list[dict]:
                 "uav": belief.uav.tolist(),
                 "track_means": belief.track_means.tolist(),
                 "track_covs": belief.track_covs.tolist(),
+                "track_weights": belief.track_weights.tolist(),
+                "track_owner": belief.track_owner.tolist(),
                 "warm_start": None if warm is None else np.asarray(warm).tolist(),
                 "in_view": bool(seen.all()),
                 "n_in_view": int(seen.sum()),
@@ -154,32 +172,40 @@ def _reference_task(task):
     """Pool worker: (state index, seed, cost, controls) of one reference search."""
     from guidance.planner.reference import reference_optimum
 
-    i, seed, cfg_dict, uav, means, covs, popsize, maxiter = task
+    i, seed, cfg_dict, belief, popsize, maxiter = task
     model = cost_model(config_from_dict(cfg_dict))
-    cost, controls = reference_optimum(model, Belief(uav, means, covs), seed=seed,
+    cost, controls = reference_optimum(model, _belief(belief), seed=seed,
                                        popsize=popsize, maxiter=maxiter)
     return i, seed, float(cost), np.asarray(controls).tolist()
 
 
-def build_corpus(n_states_min: int = 200, processes: int | None = None,
+def build_corpus(per_config: int = STATES_PER_RUN, processes: int | None = None,
                  log: Log | None = stderr_log, popsize: int = REF_POPSIZE,
-                 maxiter: int = REF_MAXITER, seeds: Sequence[int] = REF_SEEDS) -> dict:
+                 maxiter: int = REF_MAXITER, seeds: Sequence[int] = REF_SEEDS,
+                 keep: dict | None = None) -> dict:
     """The corpus document: states from ``collect_states`` with their reference optima.
 
     The reference searches (one per state and seed) run in a ``multiprocessing.Pool`` of
     ``processes`` workers (all cores by default); the best of the seeds is kept. Slow: minutes.
+    ``keep``: a corpus document whose states (with their references) are kept for every
+    configuration of the grid it has, so only the configurations it lacks are run and
+    searched (``--extend-corpus``: a new mode's states added to a stored corpus).
     """
     import multiprocessing
 
     t0 = time.perf_counter()
-    states = collect_states(n_states_min)
+    kept = [st for st in (keep or {}).get("states", [])
+            if st["config_label"] in dict(corpus_configs())]
+    have = {st["config_label"] for st in kept}
+    todo = [lab for lab, _ in corpus_configs() if lab not in have]
+    states = collect_states(per_config, todo)
     if log:
-        log(f"corpus: {len(states)} states from {len(corpus_configs())} runs "
-            f"({time.perf_counter() - t0:.1f} s); reference searches next")
-    tasks = [(i, s, st["config"], st["uav"], st["track_means"], st["track_covs"], popsize,
-              maxiter) for i, st in enumerate(states) for s in seeds]
+        log(f"corpus: {len(states)} new states from {len(todo)} runs "
+            f"({time.perf_counter() - t0:.1f} s), {len(kept)} kept; reference searches next")
+    tasks = [(i, s, st["config"], {k: st.get(k) for k in BELIEF_KEYS}, popsize, maxiter)
+             for i, st in enumerate(states) for s in seeds]
     # largest first (two targets cost about twice as much) for an even finish across workers
-    tasks.sort(key=lambda t: -len(t[4]))
+    tasks.sort(key=lambda t: -len(t[3]["track_means"]))
     found: dict[int, dict[int, tuple[float, list]]] = {i: {} for i in range(len(states))}
     processes = processes or os.cpu_count() or 1
     progress = Progress(len(tasks), prefix="reference", unit="task") if log else None
@@ -195,14 +221,16 @@ def build_corpus(n_states_min: int = 200, processes: int | None = None,
         best = min(seeds, key=lambda s: by_seed[s][0])
         st["reference"] = {"cost": by_seed[best][0], "controls": by_seed[best][1],
                            "seed": best, "costs_by_seed": [by_seed[s][0] for s in seeds]}
+    order = {lab: i for i, (lab, _) in enumerate(corpus_configs())}
+    states = sorted(kept + states, key=lambda st: (order[st["config_label"]], st["plan_index"]))
     meta = {
         "version": CORPUS_VERSION,
         "built_by": "guidance bench planner --rebuild-corpus",
         "runs": {"duration_s": DURATION_S, "modes": list(MODES), "n_targets": list(N_TARGETS),
                  "altitudes_m": list(ALTITUDES_M), "lambda1": LAMBDA1,
-                 "lambda2s": list(LAMBDA2S),
+                 "lambda2s": {m: list(v) for m, v in LAMBDA2S.items()},
                  "seed": "zlib.crc32(config label) % 1000000, one run per configuration",
-                 "states_per_run": math.ceil(n_states_min / len(corpus_configs())),
+                 "states_per_run": per_config,
                  "picks": "plan index int((j + 1/2) n_plans / states_per_run)"},
         "reference": {"function": "guidance.planner.reference.reference_optimum",
                       "popsize": popsize, "maxiter": maxiter, "seeds": list(seeds),
@@ -243,6 +271,11 @@ def _read(path: str | Path) -> dict:
     return doc
 
 
+def read_corpus(path: str | Path = CORPUS_PATH) -> dict:
+    """The stored corpus document as it is (meta and states)."""
+    return _read(path)
+
+
 def corpus_meta(path: str | Path = CORPUS_PATH) -> dict:
     return _read(path)["meta"]
 
@@ -259,8 +292,7 @@ def load_corpus(path: str | Path = CORPUS_PATH) -> list[BenchState]:
         warm = st["warm_start"]
         out.append(BenchState(
             id=st["id"], cfg=cfg,
-            belief=Belief(np.array(st["uav"]), np.array(st["track_means"]),
-                          np.array(st["track_covs"])),
+            belief=_belief(st),
             warm_start=None if warm is None else np.array(warm),
             ref_cost=float(st["reference"]["cost"]),
             ref_controls=np.array(st["reference"]["controls"]),

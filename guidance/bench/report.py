@@ -52,7 +52,24 @@ GROUPS = (
     ("out of view", lambda r: not r["in_view"]),
     ("mode robust", lambda r: r["mode"] == "robust"),
     ("mode paper", lambda r: r["mode"] == "paper"),
+    ("mode lookahead", lambda r: r["mode"] == "lookahead"),
 )
+
+
+def _mode_figures(rows: list[dict]) -> dict:
+    """Per mode: the plan times by target count and the cost ratios (issue 12's targets)."""
+    out = {}
+    for mode in sorted({r["mode"] for r in rows}):
+        sel = [r for r in rows if r["mode"] == mode]
+        one = [r["ours_ms"] for r in sel if r["n_targets"] == 1]
+        two = [r["ours_ms"] for r in sel if r["n_targets"] >= 2]
+        rat = [r["ours_ratio"] for r in sel]
+        out[mode] = {"n_states": len(sel),
+                     "plan_ms_median_1target": _q(one, 50) if one else None,
+                     "plan_ms_median_2targets": _q(two, 50) if two else None,
+                     "cost_ratio_median": _q(rat, 50), "cost_ratio_p95": _q(rat, 95),
+                     "cost_ratio_max": float(max(rat))}
+    return out
 
 
 def summarise(rows: list[dict], throughput: dict) -> dict:
@@ -92,6 +109,7 @@ def summarise(rows: list[dict], throughput: dict) -> dict:
         if sel:
             groups[name] = _group_stats(sel)
     out["groups"] = groups
+    out["modes"] = _mode_figures(rows)
     worst = sorted(rows, key=lambda r: -r["ours_ratio"])[:5]
     out["worst_states"] = [{k: r[k] for k in ("id", "in_view", "ours_ratio", "baseline_ratio",
                                               "ours_cost", "ref_cost")} for r in worst]
@@ -153,6 +171,12 @@ def format_table(summary: dict, meta: dict | None = None) -> str:
     lines.append(f"ours below the reference (ratio < 1): {summary['ours_below_reference']} "
                  f"states; stale stored references: {summary['ref_stale_states']}; "
                  f"non-deterministic plans: {summary['nondeterministic_states']}")
+    lines.append("per mode (ours): plan ms median 1 / 2 targets, cost / reference median, p95")
+    for mode, f in summary["modes"].items():
+        ms = " / ".join("-" if f[k] is None else f"{f[k]:.2f}"
+                        for k in ("plan_ms_median_1target", "plan_ms_median_2targets"))
+        lines.append(f"  {mode:10} {f['n_states']:4} states  {ms} ms  "
+                     f"{f['cost_ratio_median']:.3f}, {f['cost_ratio_p95']:.3f}")
     lines.append("worst states for ours (cost / reference):")
     for w in summary["worst_states"]:
         lines.append(f"  {w['id']:30} {'in view' if w['in_view'] else 'out of view':12} "
