@@ -13,7 +13,7 @@ from guidance.models import footprint_corners_ned_m, points_in_quad
 from guidance.planner import Belief, CostModel
 from guidance.planner.problem import ring_spread
 from guidance.tracker import Frame, Tracker
-from guidance.tracker.ring import mixture_moments, ring_prior
+from guidance.tracker.ring import fold_ring, mixture_moments, ring_prior
 
 pytestmark = pytest.mark.unit
 
@@ -201,3 +201,18 @@ def test_looking_where_a_ring_component_is_counts_its_spread_as_found():
 
     heavy_ahead, light_ahead = cost([0.9, 0.1]), cost([0.1, 0.9])
     assert heavy_ahead < light_ahead
+
+
+def test_a_component_almost_wholly_in_view_that_saw_nothing_stays_positive_definite():
+    """Negative information leaves a component that was nearly all in view with the few
+    quadrature points outside, whose spread can be of rank one (a run at 200 m found it:
+    a singular matrix). The folded ring's covariances are positive definite."""
+    ring = ring_prior(MEAN0, COV0, 4)
+    u = np.array([1.0, 0.5, 0.2, 0.1])
+    rank_one = 400.0 * np.outer(u, u)
+    miss = [(ring.means[k], rank_one if k == 0 else ring.covs[k]) for k in range(4)]
+    det = [[] for _ in range(4)]
+    out = fold_ring(ring, miss, det, np.array([0.99, 0.0, 0.0, 0.0]), np.zeros((4, 0)),
+                    np.array([1.0]), 1.0)
+    assert np.all(np.linalg.eigvalsh(out.covs) > 0.0)
+    out.collapsed()                                     # Mahalanobis distances: no error

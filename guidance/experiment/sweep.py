@@ -91,11 +91,13 @@ class Sweep:
 
 
 def describe(cfg: Config) -> str:
-    """Short human label: ``paper nbo 1 target 200 m 1:20``."""
+    """Short human label: ``paper nbo 1 target 200 m 1:20`` (``... ring 8``: lookahead's
+    acquisition ring, ``tracker.ring_components``)."""
     sc, pl = cfg.scenario, cfg.planner
     tgt = f"{sc.n_targets} target" + ("s" if sc.n_targets > 1 else "")
+    ring = f" ring {cfg.ring_components}" if cfg.ring_components else ""
     return (f"{cfg.mode} {pl.kind} {tgt} {sc.altitude_m:g} m "
-            f"{pl.lambda1:g}:{pl.lambda2:g}")
+            f"{pl.lambda1:g}:{pl.lambda2:g}{ring}")
 
 
 def _check_key(where: str, dotted: Any) -> str:

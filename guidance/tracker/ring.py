@@ -36,6 +36,7 @@ COLLAPSE_WEIGHT = 0.99       # one component this heavy: the track is one Gaussi
 RADIAL_FRAC = 0.1            # a component's speed sigma, as a fraction of the ring's speed
 PRUNE_WEIGHT = 1e-4          # a component this light is dropped (weights renormalised)
 AGREE_D2 = 1.0              # ... or every component this close to the mixture's mean
+EIG_FLOOR = 1e-6             # a component's covariance eigenvalues, at least this of the largest
 PLAN_WEIGHT = 0.02           # the planner is given the components this heavy (renormalised)
 
 
@@ -149,4 +150,13 @@ def fold_ring(ring: Ring, miss: list, det: list, p_in_view: np.ndarray, lik: np.
                                             np.array([p[2] for p in pc]))
     if weights.sum() <= 0.0:
         weights = w0.copy()
-    return Ring(weights / weights.sum(), means, covs).pruned()
+    return Ring(weights / weights.sum(), means, _floored(covs)).pruned()
+
+
+def _floored(covs: np.ndarray) -> np.ndarray:
+    """Covariances (K, 4, 4) made positive definite: eigenvalues floored at ``EIG_FLOOR`` of
+    the largest. A component almost wholly in view that saw nothing keeps the few quadrature
+    points outside the footprint, whose spread can be of rank one; the true posterior is not."""
+    vals, vecs = np.linalg.eigh(0.5 * (covs + np.swapaxes(covs, 1, 2)))
+    vals = np.maximum(vals, EIG_FLOOR * np.maximum(vals.max(axis=1, keepdims=True), 1.0))
+    return np.einsum("kab,kb,kcb->kac", vecs, vals, vecs)
