@@ -269,7 +269,7 @@ def test_extending_the_corpus_runs_only_what_it_lacks():
     kept = {st["id"]: st for st in lacking["states"]}
     for st in out["states"]:
         if st["config_label"] == label:
-            assert st["reference"]["seed"] == 0            # searched now
+            assert st["reference"]["costs_by_seed"] == [st["reference"]["cost"]]  # one seed
             assert st["track_means"] == next(d for d in doc["states"]
                                              if d["id"] == st["id"])["track_means"]
         else:

@@ -24,6 +24,13 @@ whose nominal position is in view at no step (WTP term 0 when all are seen) and 
 distance from the terminal UAV position to the nearest wings-level position that sees the
 target's terminal nominal position (the footprint rectangle, terminal heading, centred on the
 target).
+
+A track of lookahead mode's ring (``guidance.tracker.ring``) comes as several rows, one per
+heavy component, with weights that sum to 1 and one owner: each row's trace counts by its
+weight, and the ring's spread (its components' means about the mixture's) counts for a row
+by its weight times the probability that the plan has not found it yet (the product of
+``1 - p_vis`` of its looks); the WTP and the tail's aim take a ring's rows as one track.
+An ordinary track is one row of weight 1 and no spread, and its arithmetic is what it was.
 """
 
 from __future__ import annotations

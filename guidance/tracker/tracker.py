@@ -234,7 +234,6 @@ class Tracker:
                 self.stats.detections_per_track[t] += 1
         return new_means, new_covs
 
-
     def _ring_looks(self, ring: Ring, z: np.ndarray, r: np.ndarray, fp: np.ndarray):
         """A ring track's look at a frame, per component: the fraction in view (K,), the
         likelihood of each detection (K, n_d; 0 outside the component's gate), whether any
