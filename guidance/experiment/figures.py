@@ -18,7 +18,9 @@ from guidance.experiment.tables import BASELINE_NAMES, MODES, Entry
 
 RATIO_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
 BASELINE_MARKERS = {"slsqp": "*", "lead_pursuit": "$L$", "vector_field": "$V$",
-                    "greedy_worst": "$G$", "straight_level": "$S$"}
+                    "greedy_worst": "$G$", "straight_level": "$S$", "clairvoyant": "$C$"}
+# the planners drawn as markers of their own: the baselines, and the clairvoyant bound
+MARKED_NAMES = {**BASELINE_NAMES, "clairvoyant": "clairvoyant (NBO on the truth)"}
 ALT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 
 # (file stem, x quantity, y quantity, title) for Figures 1-4 (and their median variants)
@@ -62,7 +64,7 @@ def render_figures(entries: list[Entry], outdir: Path, prefix: str = "",
         ratios = sorted({(e.ratio_value, e.ratio) for e in group if e.is_nbo})
         rmark = {r: RATIO_MARKERS[i % len(RATIO_MARKERS)] for i, (_, r) in enumerate(ratios)}
         colour = {a: ALT_COLOURS[i % len(ALT_COLOURS)] for i, a in enumerate(alts)}
-        baselines = [p for p in BASELINE_NAMES if any(e.planner == p for e in group)]
+        baselines = [p for p in MARKED_NAMES if any(e.planner == p for e in group)]
         for stem, xq, yq, title in FIGURES:
             fig, axes = plt.subplots(1, len(modes), figsize=(6.2 * len(modes), 4.8),
                                      sharex=True, sharey=True, squeeze=False)
@@ -99,7 +101,7 @@ def render_figures(entries: list[Entry], outdir: Path, prefix: str = "",
             handles += [Line2D([], [], ls="", marker=rmark[r], color="grey", mec="black",
                                label=f"NBO {r}") for _, r in ratios]
             handles += [Line2D([], [], ls="", marker=BASELINE_MARKERS.get(p, "x"), ms=10,
-                               color="black", label=BASELINE_NAMES[p]) for p in baselines]
+                               color="black", label=MARKED_NAMES[p]) for p in baselines]
             fig.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5),
                        frameon=False, title="altitude / ratio / baseline", fontsize=9)
             tgt = f"1 UAV, {n_t} target" + ("s" if n_t > 1 else "")
