@@ -35,7 +35,7 @@ import numpy as np
 COLLAPSE_WEIGHT = 0.99       # one component this heavy: the track is one Gaussian again
 RADIAL_FRAC = 0.1            # a component's speed sigma, as a fraction of the ring's speed
 PRUNE_WEIGHT = 1e-4          # a component this light is dropped (weights renormalised)
-AGREE_D2 = 1.0              # ... or every component this close to the mixture's mean
+AGREE_D2 = 1.0               # ... or every component this close to the mixture's mean
 EIG_FLOOR = 1e-6             # a component's covariance eigenvalues, at least this of the largest
 PLAN_WEIGHT = 0.02           # the planner is given the components this heavy (renormalised)
 
