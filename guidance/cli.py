@@ -243,7 +243,7 @@ def cmd_bench_planner(args) -> int:
               "minutes)", file=sys.stderr)
         doc = bench.build_corpus(processes=args.processes, keep=keep)
         bench.save_corpus(doc, path)
-        print(f"corpus rebuilt: {len(doc['states'])} states in "
+        print(f"corpus {'extended' if keep else 'rebuilt'}: {len(doc['states'])} states in "
               f"{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     try:
         states = bench.load_corpus(path)

@@ -51,7 +51,8 @@ class Desk:
         self.cfg = daemon.cfg
         self.watch: TrackWatch | None = None
         self.publisher = MapPublisher.from_config(self.cfg.publish, daemon.profile.name)
-        if self.publisher.tracks_hz == 0.0 and self.cfg.publish.tracks_hz > 0.0:
+        pub = self.cfg.publish
+        if pub.enabled and pub.tracks_hz > 0.0 and self.publisher.tracks_hz == 0.0:
             log.info("tracks not sent as ADSB_VEHICLE to PX4: its traffic check takes them for "
                      "aircraft (publish.adsb_on_px4: true sends them)")
         self.tracking = True                 # False after a ROI NONE, until the next ROI

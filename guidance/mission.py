@@ -67,10 +67,11 @@ def run_mission(cfg: Config, seed: int, record: bool = False,
     n_ticks = int(round(cfg.scenario.duration_s / dt))
 
     world = SimWorld(cfg, seed, dt_s=dt)
-    ctl = GuidanceController(cfg, world.prior(), knows_truth=True)
+    prior = world.prior()
+    ctl = GuidanceController(cfg, prior, knows_truth=True)
     ctl.start(0.0)
-    if cfg.planner.kind == "clairvoyant":          # the physical limit: plans on the truth
-        ctl.tracker = TruthTracker(cfg, lambda: world.targets, world.prior().covs, 0.0)
+    if cfg.planner.kind == "clairvoyant":          # NBO on the truth: no tracker's errors
+        ctl.tracker = TruthTracker(cfg, lambda: world.targets, prior.covs, 0.0)
     errors, detected, frame_t, plan_s = [], [], [], []
     hist = {"t_s": [], "uav": [], "targets": [], "means": [], "detected": [], "footprint": []}
 

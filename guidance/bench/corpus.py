@@ -194,10 +194,10 @@ def build_corpus(per_config: int = STATES_PER_RUN, processes: int | None = None,
     import multiprocessing
 
     t0 = time.perf_counter()
-    kept = [st for st in (keep or {}).get("states", [])
-            if st["config_label"] in dict(corpus_configs())]
+    labels = [lab for lab, _ in corpus_configs()]
+    kept = [st for st in (keep or {}).get("states", []) if st["config_label"] in labels]
     have = {st["config_label"] for st in kept}
-    todo = [lab for lab, _ in corpus_configs() if lab not in have]
+    todo = [lab for lab in labels if lab not in have]
     states = collect_states(per_config, todo)
     if log:
         log(f"corpus: {len(states)} new states from {len(todo)} runs "
@@ -221,7 +221,7 @@ def build_corpus(per_config: int = STATES_PER_RUN, processes: int | None = None,
         best = min(seeds, key=lambda s: by_seed[s][0])
         st["reference"] = {"cost": by_seed[best][0], "controls": by_seed[best][1],
                            "seed": best, "costs_by_seed": [by_seed[s][0] for s in seeds]}
-    order = {lab: i for i, (lab, _) in enumerate(corpus_configs())}
+    order = {lab: i for i, lab in enumerate(labels)}
     states = sorted(kept + states, key=lambda st: (order[st["config_label"]], st["plan_index"]))
     meta = {
         "version": CORPUS_VERSION,

@@ -91,13 +91,14 @@ def bound_rows(configs, seeds) -> list[dict]:
 
 
 def main(argv=None) -> int:
+    from guidance.argtypes import run_count
     from guidance.experiment.sweep import ExperimentError, load_sweep
 
     ap = argparse.ArgumentParser(prog="python -m guidance.experiment.bound",
                                  description="The share of a sweep's runs in which any "
                                              "planner could see every target in the last 100 s")
     ap.add_argument("sweep", metavar="FILE")
-    ap.add_argument("--runs", type=int, default=None, metavar="N", help="seeds 0..N-1 "
+    ap.add_argument("--runs", type=run_count, default=None, metavar="N", help="seeds 0..N-1 "
                     "(default: the sweep's runs)")
     args = ap.parse_args(argv)
     try:
@@ -106,9 +107,6 @@ def main(argv=None) -> int:
         print(f"bound: {e}", file=sys.stderr)
         return 2
     runs = sweep.runs if args.runs is None else args.runs
-    if runs < 1:
-        print(f"bound: --runs must be at least 1, got {runs}", file=sys.stderr)
-        return 2
     cases = {}
     for sc in sweep.configs:                  # one per (targets, altitude, wind): the truth's
         c = sc.cfg.scenario

@@ -219,6 +219,8 @@ def ring_spread(nominal_pos: np.ndarray, velocities: np.ndarray, weights: np.nda
     over its rows' nominal positions and velocities about their weighted mean (0 for a track
     of one row)."""
     out = np.zeros(nominal_pos.shape[:2])
+    if len(np.unique(owner)) == len(owner):          # no ring: every track one row
+        return out
     for o in np.unique(owner):
         rows = np.flatnonzero(owner == o)
         if len(rows) < 2:
