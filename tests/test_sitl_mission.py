@@ -34,6 +34,9 @@ pytestmark = pytest.mark.scenario
 DURATION_S = 120.0
 SPEEDUP = 10.0                 # plans take 12-40 ms of wall time here (numba 0.68: 384k
 #                                candidates/s): at 20x that is 0.25-0.8 s of the 0.5 s deadline
+TWO_TARGET_SPEEDUP = 5.0       # two-target plans take 21-27 ms at the median on a quiet machine,
+#                                half of 10x's 50 ms; beside the rest of the suite on 2 cores
+#                                CI saw 9 of 30 late at 10x: 5x gives them 100 ms
 SPEC_KEYS = ("duration_s", "speedup", "energy_wh", "error_m_mean", "observed_pct",
              "commands_sent", "plans", "plan_ms_median", "deadline_misses")
 
@@ -87,7 +90,7 @@ def test_one_target_mission_in_process():
 
 def test_two_target_mission_and_its_report(tmp_path):
     cfg = _cfg(2)
-    s = fly(cfg, 2, SPEEDUP, tmp_path)
+    s = fly(cfg, 2, TWO_TARGET_SPEEDUP, tmp_path)
     ref = _reference(cfg, 2)
     _common_checks(s, cfg)
     assert s["all_observed"] and s["error_m_mean"] < 40.0
