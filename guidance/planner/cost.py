@@ -164,13 +164,13 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
     alt = prm[I_ALT]
     tan_w, tan_h = prm[I_TAN_W], prm[I_TAN_H]
     robust = prm[I_ROBUST] > 0.5
+    frames = prm[I_FRAMES]
     lam1, lam2, gamma = prm[I_LAMBDA1], prm[I_LAMBDA2], prm[I_GAMMA]
     tail_n, tail_dt = int(prm[I_TAIL_N]), prm[I_TAIL_DT]
     n_rec = traj_out.shape[0]
     p = np.empty((n_t, 4, 4))
     pm = np.empty((4, 4))
     seen = np.empty(n_t, dtype=np.bool_)
-    pv = np.empty(n_t)                     # p_vis of each row's last look
     unfound = np.empty(n_t)                # a ring component's probability of no detection yet
     for c in range(n):
         un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
@@ -183,53 +183,90 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
             for a in range(4):
                 for b in range(4):
                     p[t, a, b] = cov0[t, a, b]
-        trace_sum = 0.0
+        trace_sum = 0.0                    # the horizon's weighted traces (and spreads)
         power_sum = 0.0
-        for k in range(horizon):
-            accel, bank = controls[c, k, 0], controls[c, k, 1]
-            power_sum += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
-                                 prm[I_BANKED_RAD])
-            un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, dt, prm[I_MIN_V],
-                                      prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
-            if c < n_rec:
-                traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
-                traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh
-            cb, sb = math.cos(bank), math.sin(bank)          # the camera's attitude at k + 1
-            ch, sh = math.cos(uh), math.sin(uh)
-            for t in range(n_t):
-                tr = _look(p, pm, t, dt, q_mat, nominal_pos[k + 1, t, 0],
-                           nominal_pos[k + 1, t, 1], un, ue, cb, sb, ch, sh, seen, pv,
-                           robust, prm, unit_pts, n_outer, reach_m)
-                trace_sum += weights[t] * tr
-                if spread[k + 1, t] > 0.0:
-                    unfound[t] *= 1.0 - pv[t]
-                    trace_sum += weights[t] * unfound[t] * spread[k + 1, t]
-                if c < n_rec:
-                    trace_out[c, k, t] = tr
-        end = horizon
-        if tail_n > 0:                     # lookahead: the base law flies on (cost-to-go)
-            tail_trace, tail_power = 0.0, 0.0
-            for j in range(tail_n):
-                q_idx = _aim_row(p, weights, owner, unfound, spread[horizon + j])
+        tail_trace, tail_power = 0.0, 0.0  # lookahead's tail: the same, past the horizon
+        for k in range(horizon + tail_n):
+            if k < horizon:                # the candidate's controls
+                step, q = dt, q_mat
+                accel, bank = controls[c, k, 0], controls[c, k, 1]
+                power_sum += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
+                                     prm[I_BANKED_RAD])
+            else:                          # the tail: the base law flies on (cost-to-go)
+                step, q = tail_dt, q_tail
+                j = k - horizon
+                q_idx = _aim_row(p, weights, owner, unfound, spread[k])
                 ia = horizon + min(j + 2, tail_n)
                 accel, bank = pursuit_control(un, ue, uv, uh, nominal_pos[ia, q_idx, 0],
                                               nominal_pos[ia, q_idx, 1], wind_ne[0],
                                               wind_ne[1], tail_dt, prm)
                 tail_power += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
                                       prm[I_BANKED_RAD])
-                un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, tail_dt, prm[I_MIN_V],
-                                          prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
-                cb, sb = math.cos(bank), math.sin(bank)
-                ch, sh = math.cos(uh), math.sin(uh)
-                for t in range(n_t):
-                    tail_trace += weights[t] * _look(p, pm, t, tail_dt, q_tail,
-                                        nominal_pos[horizon + j + 1, t, 0],
-                                        nominal_pos[horizon + j + 1, t, 1], un, ue, cb, sb,
-                                        ch, sh, seen, pv, robust, prm, unit_pts, n_outer,
-                                        reach_m)
-                    if spread[horizon + j + 1, t] > 0.0:
-                        unfound[t] *= 1.0 - pv[t]
-                        tail_trace += weights[t] * unfound[t] * spread[horizon + j + 1, t]
+            un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, step, prm[I_MIN_V],
+                                      prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
+            if c < n_rec and k < horizon:
+                traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
+                traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh
+            cb, sb = math.cos(bank), math.sin(bank)          # the camera's attitude at k + 1
+            ch, sh = math.cos(uh), math.sin(uh)
+            for t in range(n_t):
+                # the look at k + 1, written out here rather than called: a compiled call per
+                # look (numba's inlining too) made the kernel 1.4-1.6 times slower
+                # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
+                for a in range(2):
+                    for b in range(2):
+                        pm[a, b] = (p[t, a, b] + step * (p[t, a, b + 2] + p[t, a + 2, b])
+                                    + step * step * p[t, a + 2, b + 2])
+                        pm[a, b + 2] = p[t, a, b + 2] + step * p[t, a + 2, b + 2]
+                        pm[a + 2, b] = p[t, a + 2, b] + step * p[t, a + 2, b + 2]
+                        pm[a + 2, b + 2] = p[t, a + 2, b + 2]
+                for a in range(4):
+                    for b in range(4):
+                        pm[a, b] += q[a, b]
+                mn, me = nominal_pos[k + 1, t, 0], nominal_pos[k + 1, t, 1]
+                dn, de = mn - un, me - ue
+                vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
+                if vis:
+                    seen[t] = True
+                if robust:                 # the expected detection, p_vis (paper: 0 or 1)
+                    w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt,
+                                         cb, sb, ch, sh, tan_w, tan_h, unit_pts, n_outer,
+                                         reach_m)
+                else:
+                    w = 1.0 if vis else 0.0
+                if w > 0.0:
+                    r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC],
+                                                       prm[I_ANGLE_SIG], prm[I_REFF_B])
+                    s_nn = pm[0, 0] + r_nn / frames            # S = H P- H' + R / frames
+                    s_ne = pm[0, 1] + r_ne / frames
+                    s_ee = pm[1, 1] + r_ee / frames
+                    det = s_nn * s_ee - s_ne * s_ne
+                    i_nn, i_ne, i_ee = s_ee / det, -s_ne / det, s_nn / det   # S^-1
+                    # P+ = P- - w P- H' S^-1 H P-   (= P- - w K S K')
+                    for a in range(4):
+                        g0 = pm[a, 0] * i_nn + pm[a, 1] * i_ne
+                        g1 = pm[a, 0] * i_ne + pm[a, 1] * i_ee
+                        for b in range(4):
+                            p[t, a, b] = pm[a, b] - w * (g0 * pm[0, b] + g1 * pm[1, b])
+                else:
+                    for a in range(4):
+                        for b in range(4):
+                            p[t, a, b] = pm[a, b]
+                tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                if k < horizon:
+                    trace_sum += weights[t] * tr
+                    if c < n_rec:
+                        trace_out[c, k, t] = tr
+                else:
+                    tail_trace += weights[t] * tr
+                if spread[k + 1, t] > 0.0:             # a ring's spread, until it is found
+                    unfound[t] *= 1.0 - w
+                    if k < horizon:
+                        trace_sum += weights[t] * unfound[t] * spread[k + 1, t]
+                    else:
+                        tail_trace += weights[t] * unfound[t] * spread[k + 1, t]
+        end = horizon
+        if tail_n > 0:
             # per second as the horizon's steps: traces every dt, the power over H dt
             trace_sum += tail_trace * (tail_dt / dt)
             power_sum += tail_power * (tail_dt / dt)
@@ -291,58 +328,6 @@ def _mdo(dn, de, ch, sh, half_along, half_cross):
     along = abs(ch * dn + sh * de) - half_along
     cross = abs(-sh * dn + ch * de) - half_cross
     return math.sqrt(max(along, 0.0) ** 2 + max(cross, 0.0) ** 2)
-
-
-@njit(cache=True)
-def _look(p, pm, t, dt, q_mat, mn, me, un, ue, cb, sb, ch, sh, seen, pv, robust, prm,
-          unit_pts, n_outer, reach_m):
-    """Track ``t``'s covariance ``p[t]`` over one step of ``dt`` and the nominal look at its
-    end (the camera at ``(un, ue)``, roll and yaw cosines and sines given; the nominal target
-    at ``(mn, me)``): predicted, then updated with the expected detection; ``seen[t]`` set if
-    the nominal position is in view, ``pv[t]`` the look's detection weight (p_vis, or 0/1 in
-    paper mode). Returns the trace of the updated covariance."""
-    # P- = F P F' + Q for F = [[I, dt I], [0, I]], blockwise
-    for a in range(2):
-        for b in range(2):
-            pm[a, b] = (p[t, a, b] + dt * (p[t, a, b + 2] + p[t, a + 2, b])
-                        + dt * dt * p[t, a + 2, b + 2])
-            pm[a, b + 2] = p[t, a, b + 2] + dt * p[t, a + 2, b + 2]
-            pm[a + 2, b] = p[t, a + 2, b] + dt * p[t, a + 2, b + 2]
-            pm[a + 2, b + 2] = p[t, a + 2, b + 2]
-    for a in range(4):
-        for b in range(4):
-            pm[a, b] += q_mat[a, b]
-    alt, tan_w, tan_h = prm[I_ALT], prm[I_TAN_W], prm[I_TAN_H]
-    dn, de = mn - un, me - ue
-    vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
-    if vis:
-        seen[t] = True
-    if robust:
-        w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt, cb, sb, ch,
-                             sh, tan_w, tan_h, unit_pts, n_outer, reach_m)
-    else:
-        w = 1.0 if vis else 0.0
-    pv[t] = w
-    if w > 0.0:
-        frames = prm[I_FRAMES]
-        r_nn, r_ne, r_ee = measurement_cov(dn, de, prm[I_RANGE_FRAC], prm[I_ANGLE_SIG],
-                                           prm[I_REFF_B])
-        s_nn = pm[0, 0] + r_nn / frames            # S = H P- H' + R / frames
-        s_ne = pm[0, 1] + r_ne / frames
-        s_ee = pm[1, 1] + r_ee / frames
-        det = s_nn * s_ee - s_ne * s_ne
-        i_nn, i_ne, i_ee = s_ee / det, -s_ne / det, s_nn / det   # S^-1
-        # P+ = P- - w P- H' S^-1 H P-   (= P- - w K S K')
-        for a in range(4):
-            g0 = pm[a, 0] * i_nn + pm[a, 1] * i_ne
-            g1 = pm[a, 0] * i_ne + pm[a, 1] * i_ee
-            for b in range(4):
-                p[t, a, b] = pm[a, b] - w * (g0 * pm[0, b] + g1 * pm[1, b])
-    else:
-        for a in range(4):
-            for b in range(4):
-                p[t, a, b] = pm[a, b]
-    return p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
 
 
 @njit(cache=True)
