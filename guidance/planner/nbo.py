@@ -119,20 +119,16 @@ class NBOPlanner:
 
     def _polish(self, problem: Problem, x: np.ndarray, f: float):
         """Compass search from x (H, 2): all 4H moves of one step size in one batch."""
-        st, h = self.settings, self.model.horizon
+        st, h, m = self.settings, self.model.horizon, self.model
         eye = np.eye(2 * h).reshape(2 * h, h, 2)
         dirs = np.concatenate([eye, -eye])                       # (4H, H, 2)
-        delta = st.delta0
-        for _ in range(st.max_polish_iters):
-            if delta < st.delta_min:
-                break
-            cand = np.clip(x[None] + delta * dirs, -1.0, 1.0)
-            fc = problem.cost(cand * self._scale)
-            j = int(np.argmin(fc))
-            if fc[j] < f - 1e-12 * abs(f):
-                x, f = cand[j], float(fc[j])
-            else:
-                delta *= 0.5
+        b = problem.belief
+        f, n_batches = _compass(x, f, dirs, self._scale, st.delta0, st.delta_min,
+                                st.max_polish_iters, b.uav, b.wind_ne_m_s, problem.nominal_pos,
+                                problem.cov0, b.track_weights, b.track_owner, problem.spread,
+                                m.q_mat, m.q_tail, m.prm, m.fuel.speed_m_s, m.fuel.level_w,
+                                m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
+        problem.n_evals += len(dirs) * n_batches
         return x, f
 
 
@@ -183,6 +179,45 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_po
         else:
             since += 1
     return g
+
+
+@njit(cache=True)
+def _compass(x, f, dirs, scale, delta0, delta_min, max_iters, uav0, wind_ne, nominal_pos, cov0,
+             weights, owner, spread, q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked,
+             unit_pts, n_outer, reach_m):
+    """The polish, compiled: from x (H, 2) (improved in place, cost f), the candidates
+    ``clip(x + delta d, -1, 1)`` for every direction d of ``dirs (4H, H, 2)`` in one batch;
+    the best is taken if it costs less than f (by more than 1e-12 relative), else delta is
+    halved; at most ``max_iters`` batches, none once delta < delta_min.
+    Returns (f, batches evaluated)."""
+    n, h = dirs.shape[0], dirs.shape[1]
+    cand = np.empty((n, h, 2))
+    phys = np.empty((n, h, 2))
+    fc = np.empty(n)
+    no_traj = np.empty((0, h + 1, 4))
+    no_trace = np.empty((0, h, cov0.shape[0]))
+    delta = delta0
+    done = 0
+    for _ in range(max_iters):
+        if delta < delta_min:
+            break
+        for i in range(n):
+            for k in range(h):
+                for j in range(2):
+                    v = min(1.0, max(-1.0, x[k, j] + delta * dirs[i, k, j]))
+                    cand[i, k, j] = v
+                    phys[i, k, j] = v * scale[j]
+        K.batch_cost(phys, uav0, wind_ne, nominal_pos, cov0, weights, owner, spread, q_mat,
+                     q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m,
+                     fc, no_traj, no_trace)
+        done += 1
+        j = np.argmin(fc)
+        if fc[j] < f - 1e-12 * abs(f):
+            x[:, :] = cand[j]
+            f = fc[j]
+        else:
+            delta *= 0.5
+    return f, done
 
 
 def _lattice(horizon: int, st: SearchSettings) -> np.ndarray:
