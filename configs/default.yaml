@@ -53,11 +53,12 @@ tracker:
                                 #   detection falls outside once in 1000, clutter is off anyway
   neg_info_points: 256          # SPEC (robust item 2): 256 fixed Sobol points for the
                                 #   "looked and saw nothing" update
-  ring_components: 0            # ours, lookahead mode only: a track whose velocity is
+  ring_components: 8            # ours, lookahead mode only: a track whose velocity is
                                 #   unknown (the cue's, a ROI's, a restart's) as a ring of
                                 #   this many Gaussians over its heading, with the prior's
                                 #   mean and covariance (guidance.tracker.ring); 0: one
-                                #   Gaussian
+                                #   Gaussian. 8: both of two targets seen at 200 m in every
+                                #   run measured (README, "The ring")
 
 planner:
   kind: nbo                     # ours: NBO global search; slsqp = the fmincon-like baseline;

@@ -119,8 +119,9 @@ class TrackerConfig(Section):
     gate_prob: float = field_(0.999, lo=0.5, hi=0.999999)
     neg_info_points: int = field_(256, lo=16, hi=4096)
     # lookahead mode: a track whose velocity is unknown (the cue's, a ROI's, a restart's) is
-    # a ring of this many Gaussians over its heading (guidance.tracker.ring); 0: one Gaussian
-    ring_components: int = field_(0, added=True, lo=0, hi=64)
+    # a ring of this many Gaussians over its heading (guidance.tracker.ring); 0: one Gaussian.
+    # paper and robust never use it (Config.ring_components), so its default is lookahead's
+    ring_components: int = field_(8, added=True, lo=0, hi=64)
 
     def _check_rules(self) -> None:
         if self.ring_components in (1, 2):

@@ -108,14 +108,20 @@ def _tail_cost_python(model, belief, controls):
 
 
 @pytest.mark.parametrize("wind", [(0.0, 0.0), (6.0, 3.0)])
-def test_the_tails_cost_is_the_filter_along_the_base_law(wind):
-    """lookahead's cost less robust's, with the WTP off, is the tail recomputed in Python."""
-    la = CostModel.from_config(_cfg(lambda2=7.0, wtp_gamma=0.0))
-    rb = CostModel.from_config(_cfg("robust", lambda2=7.0, wtp_gamma=0.0))
-    belief = _belief(wind=wind)
+@pytest.mark.parametrize("target_ne", [(300.0, 200.0), (-900.0, 1400.0)])
+def test_the_tails_cost_is_the_filter_along_the_base_law(wind, target_ne):
+    """lookahead's cost less robust's is the tail recomputed in Python: the WTP is the
+    horizon's in both (the far target is seen at no step of the horizon, so its WTP is on)."""
+    la = CostModel.from_config(_cfg(lambda2=7.0))
+    rb = CostModel.from_config(_cfg("robust", lambda2=7.0))
+    belief = _belief(target_ne, wind=wind)
     rng = np.random.default_rng(5)
     u = rng.uniform(-1, 1, (4, la.horizon, 2)) * [la.max_accel, la.max_bank]
     got = la.problem(belief).cost(u) - rb.problem(belief).cost(u)
+    no_wtp = CostModel.from_config(_cfg("robust", lambda2=7.0, wtp_gamma=0.0))
+    wtp = rb.problem(belief).cost(u) - no_wtp.problem(belief).cost(u)
+    if target_ne[0] < 0:                                 # far: every plan pays a WTP
+        assert np.all(wtp > 1e5)
     for c in range(len(u)):
         traces, power = _tail_cost_python(la, belief, u[c])
         assert got[c] == pytest.approx(traces + 7.0 * power / la.horizon, rel=1e-9)

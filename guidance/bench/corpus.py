@@ -69,7 +69,7 @@ class BenchState:
 
     @property
     def n_targets(self) -> int:
-        return self.belief.track_means.shape[0]
+        return self.belief.n_tracks                  # a ring's rows are one track
 
     @property
     def altitude_m(self) -> float:

@@ -10,6 +10,10 @@ With ``guidance.config`` this package is the bottom of the import graph: it impo
 else of the project, and everything may import it (``tests/test_import_direction.py``).
 """
 
+from guidance.models import jit_cache
+
+jit_cache.refresh()                     # before anything is compiled: caches of changed sources go
+
 from guidance.models.camera import (
     CameraGeometry,
     footprint_corners_ned_m,

@@ -31,6 +31,14 @@ weight, and the ring's spread (its components' means about the mixture's) counts
 by its weight times the probability that the plan has not found it yet (the product of
 ``1 - p_vis`` of its looks); the WTP and the tail's aim take a ring's rows as one track.
 An ordinary track is one row of weight 1 and no spread, and its arithmetic is what it was.
+
+Lookahead mode's tail (``planner.tail_steps`` of ``planner.tail_step_s`` past the horizon,
+flown by the lead-pursuit law ``pursuit_control``) adds its steps' traces and power, per
+second as the horizon's; the WTP stays the horizon's (seen at some step of the horizon, D
+from the horizon's end), so lookahead's cost is robust's plus the tail's. Judged at the
+tail's end instead, the WTP let the tail's promise to fly to a target stand for going: with
+two targets at 500 m the plans lingered, and 44 % of 50 runs ended with a target unseen for
+100 s, against 26 % with the horizon's WTP (README, "Beyond the paper").
 """
 
 from __future__ import annotations
@@ -172,6 +180,8 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
     pm = np.empty((4, 4))
     seen = np.empty(n_t, dtype=np.bool_)
     unfound = np.empty(n_t)                # a ring component's probability of no detection yet
+    trace_h = np.empty(n_t)                # each row's trace and seen at the horizon's end
+    seen_h = np.empty(n_t, dtype=np.bool_)
     for c in range(n):
         un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
         if c < n_rec:
@@ -186,6 +196,7 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
         trace_sum = 0.0                    # the horizon's weighted traces (and spreads)
         power_sum = 0.0
         tail_trace, tail_power = 0.0, 0.0  # lookahead's tail: the same, past the horizon
+        wn, we, wh = un, ue, uh            # the UAV at the horizon's end, for the WTP
         for k in range(horizon + tail_n):
             if k < horizon:                # the candidate's controls
                 step, q = dt, q_mat
@@ -253,6 +264,8 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
                         for b in range(4):
                             p[t, a, b] = pm[a, b]
                 tr = p[t, 0, 0] + p[t, 1, 1] + p[t, 2, 2] + p[t, 3, 3]
+                if k == horizon - 1:
+                    trace_h[t], seen_h[t] = tr, seen[t]
                 if k < horizon:
                     trace_sum += weights[t] * tr
                     if c < n_rec:
@@ -265,17 +278,18 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
                         trace_sum += weights[t] * unfound[t] * spread[k + 1, t]
                     else:
                         tail_trace += weights[t] * unfound[t] * spread[k + 1, t]
-        end = horizon
+            if k == horizon - 1:           # the WTP is the horizon's (a tail does not change it)
+                wn, we, wh = un, ue, uh
         if tail_n > 0:
             # per second as the horizon's steps: traces every dt, the power over H dt
             trace_sum += tail_trace * (tail_dt / dt)
             power_sum += tail_power * (tail_dt / dt)
-            end = horizon + tail_n
-        # weighted trace penalty on the worst never-seen target (a ring's rows are one:
-        # seen if any row is, its trace the mixture's, its D to the nearest row)
+        # weighted trace penalty on the worst never-seen target, at the horizon's end (a
+        # ring's rows are one: seen if any row is, its trace the mixture's, its D to the
+        # nearest row)
         wtp = 0.0
         worst, worst_d = -1.0, 0.0
-        ch, sh = math.cos(uh), math.sin(uh)
+        ch, sh = math.cos(wh), math.sin(wh)
         t = 0
         while t < n_t:
             last = t
@@ -283,12 +297,13 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
                 last += 1
             any_seen, tr, dist = False, 0.0, np.inf
             for r in range(t, last + 1):
-                any_seen = any_seen or seen[r]
-                tr += weights[r] * (p[r, 0, 0] + p[r, 1, 1] + p[r, 2, 2] + p[r, 3, 3])
-                dist = min(dist, _mdo(nominal_pos[end, r, 0] - un, nominal_pos[end, r, 1] - ue,
-                                      ch, sh, alt * tan_h, alt * tan_w))
+                any_seen = any_seen or seen_h[r]
+                tr += weights[r] * trace_h[r]
+                dist = min(dist, _mdo(nominal_pos[horizon, r, 0] - wn,
+                                      nominal_pos[horizon, r, 1] - we, ch, sh, alt * tan_h,
+                                      alt * tan_w))
             if last > t:
-                tr += spread[end, t]
+                tr += spread[horizon, t]
             if not any_seen and tr > worst:
                 worst, worst_d = tr, dist
             t = last + 1
