@@ -27,7 +27,11 @@ SHARED = Path(__file__).resolve().parents[2] / "shared"
 PATHS = {"arduplane": SHARED / "ardupilot" / "arduplane", "px4": SHARED / "px4"}
 HINT = {"arduplane": "ArduPlane SITL: see the README's 'Real autopilots' (./waf plane)",
         "px4": "PX4 SITL: see the README's 'Real autopilots' (make px4_sitl_default)"}
-SPEEDUP = {"arduplane": 10.0, "px4": 5.0}      # PX4's lockstep starves its links past ~5x here
+# PX4's lockstep starves its links past ~5x here. ArduPlane ran at 10x until a plan's latency,
+# in vehicle time, was 0.40 s at the median and 0.65 s at p90 of the 0.5 s deadline (18-22 of
+# 103 plans late, the bound 20) with 10 ms of planning: the rest is wall time (the TIMESYNC
+# anchor, the loop), which 10x turns into ten times as much vehicle time; 5x halves it
+SPEEDUP = {"arduplane": 5.0, "px4": 5.0}
 SEED = 1
 # The flight envelope: the mission's 16-25 m/s on ArduPlane; the SIH airplane flies its own
 # (it holds about 13.5 m/s at full throttle: guidance.sitl_autopilot.AIRFRAME_ENVELOPE).
