@@ -96,14 +96,8 @@ class NBOPlanner:
         n_t = min(belief.n_tracks, 1 + MAX_EXTRA_TARGETS)
         gens = st.generations + (n_t - 1) * st.generations_per_extra_target
         if gens > 0:
-            m = self.model
             done = _evolve(pop, fpop, self._scale, self._r12[:gens], self._f[:gens],
-                    self._cross[:gens], st.stall_generations, belief.uav, belief.wind_ne_m_s,
-                    problem.nominal_pos, problem.cov0, belief.track_weights, belief.track_owner,
-                    problem.spread,
-                    m.q_mat,
-                    m.q_tail, m.prm, m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w,
-                    m.unit_pts, m.n_outer, m.reach_m)
+                           self._cross[:gens], st.stall_generations, *problem.kernel_args)
             problem.n_evals += st.population * done
         i = int(np.argmin(fpop))
         xb, fb = self._polish(problem, pop[i].copy(), float(fpop[i]))
@@ -119,15 +113,11 @@ class NBOPlanner:
 
     def _polish(self, problem: Problem, x: np.ndarray, f: float):
         """Compass search from x (H, 2): all 4H moves of one step size in one batch."""
-        st, h, m = self.settings, self.model.horizon, self.model
+        st, h = self.settings, self.model.horizon
         eye = np.eye(2 * h).reshape(2 * h, h, 2)
         dirs = np.concatenate([eye, -eye])                       # (4H, H, 2)
-        b = problem.belief
         f, n_batches = _compass(x, f, dirs, self._scale, st.delta0, st.delta_min,
-                                st.max_polish_iters, b.uav, b.wind_ne_m_s, problem.nominal_pos,
-                                problem.cov0, b.track_weights, b.track_owner, problem.spread,
-                                m.q_mat, m.q_tail, m.prm, m.fuel.speed_m_s, m.fuel.level_w,
-                                m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
+                                st.max_polish_iters, *problem.kernel_args)
         problem.n_evals += len(dirs) * n_batches
         return x, f
 

@@ -184,6 +184,13 @@ class Problem:
         self.spread = ring_spread(self.nominal_pos, means[:, 2:], belief.track_weights,
                                   belief.track_owner)
         self.n_evals = 0
+        m = model
+        # batch_cost's arguments after the controls, up to its outputs (the same for every
+        # batch of this belief: the kernel's own calls, the search's and the polish's)
+        self.kernel_args = (belief.uav, belief.wind_ne_m_s, self.nominal_pos, self.cov0,
+                            belief.track_weights, belief.track_owner, self.spread, m.q_mat,
+                            m.q_tail, m.prm, m.fuel.speed_m_s, m.fuel.level_w,
+                            m.fuel.banked_w, m.unit_pts, m.n_outer, m.reach_m)
         self._no_traj = np.zeros((0, h + 1, 4))
         self._no_trace = np.zeros((0, h, means.shape[0]))
 
@@ -204,13 +211,8 @@ class Problem:
         return float(out[0]), traj[0], trace[0]
 
     def _run(self, controls, out, traj, trace):
-        m = self.model
         self.n_evals += controls.shape[0]
-        K.batch_cost(controls, self.belief.uav, self.belief.wind_ne_m_s, self.nominal_pos,
-                     self.cov0, self.belief.track_weights,
-                     self.belief.track_owner, self.spread, m.q_mat, m.q_tail, m.prm,
-                     m.fuel.speed_m_s, m.fuel.level_w, m.fuel.banked_w, m.unit_pts, m.n_outer,
-                     m.reach_m, out, traj, trace)
+        K.batch_cost(controls, *self.kernel_args, out, traj, trace)
 
 
 def ring_spread(nominal_pos: np.ndarray, velocities: np.ndarray, weights: np.ndarray,
