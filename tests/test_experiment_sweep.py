@@ -39,6 +39,19 @@ def test_robust_grid_is_the_same_grid_in_robust_mode():
 
 
 @pytest.mark.unit
+def test_lookahead_default_is_cells_of_the_lookahead_and_two_target_sweeps():
+    sw = load_sweep(CONFIGS / "lookahead_default.yaml")
+    assert (len(sw.configs), sw.runs) == (42, 500)
+    others = {c.hash for name in ("lookahead_vs_baselines", "two_targets", "baselines", "robust")
+              for c in load_sweep(CONFIGS / f"{name}.yaml").configs}
+    assert {c.hash for c in sw.configs} <= others          # one database serves them all
+    la = [c.cfg for c in sw.configs if c.cfg.mode == "lookahead"]
+    assert {(c.planner.lambda2, c.ring_components) for c in la} == {(400.0, 8)}
+    clair = [c for c in la if c.planner.kind == "clairvoyant"]
+    assert {c.scenario.n_targets for c in clair} == {2} and len(clair) == 3
+
+
+@pytest.mark.unit
 @pytest.mark.parametrize("name", ["baselines", "smoke", "one_altitude", "robust_beyond",
                                   "horizon"])
 def test_shipped_sweeps_load(name):
