@@ -9,10 +9,12 @@
 # steps, time steps are at least 1 ms, speeds at most 100 m/s, |origin.lat_deg| at most 85.
 
 # paper: the paper's model exactly; robust: expected detection (p_vis) in the planner and
-# negative information in the tracker (SPEC, "Two modes"; robust is the product's default);
-# lookahead: robust, and past the 12 s horizon the lead-pursuit law flies planner.tail_steps
-# more steps whose cost counts (a rollout's cost-to-go; README, "Beyond the paper")
-mode: robust
+# negative information in the tracker (SPEC, "Two modes"); lookahead: robust, and past the
+# 12 s horizon the lead-pursuit law flies planner.tail_steps more steps whose cost counts (a
+# rollout's cost-to-go; README, "Beyond the paper"). lookahead is the product's default
+# (README, "Choosing a mode"); `mode: paper` with planner.lambda2 at "default" is the paper's
+# model at its first ratio, 1:0
+mode: lookahead
 
 scenario:
   n_targets: 1                  # paper VII: one and two targets; one is the base case
@@ -66,8 +68,11 @@ planner:
   step_s: 2.0                   # paper VII: planning step T = 2 s
   horizon_steps: 6              # paper VII: horizon H = 6 steps (12 s)
   replan_period_s: 4.0          # paper VII: apply u0 and u1 (4 s), then replan
-  lambda1: 1.0                  # paper VII: burn ratio lambda1:lambda2, 1:0 (tracking only)
-  lambda2: 0.0                  #   is the paper's first ratio; ours as the default
+  lambda1: 1.0                  # paper VII: burn ratio lambda1:lambda2
+  lambda2: default              # ours: the mode's ratio, 1:400 in lookahead (the fuel its
+                                #   sweep saves for the error it costs: README, "Choosing a
+                                #   mode"), 1:0 in paper and robust (the paper's first ratio,
+                                #   tracking only); or a number
   wtp_gamma: 250.0              # paper VII: WTP gamma = 250
   pvis_rings: 4                 # SPEC (robust item 1): p_vis on 4 rings of 8 points
   pvis_per_ring: 8              # SPEC

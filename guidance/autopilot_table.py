@@ -67,7 +67,8 @@ class Job:
 
 
 def mission(case: str, vehicle: str) -> Config:
-    """The mission of ``case`` as ``vehicle`` flies it (the default: ratio 1:5, 400 s)."""
+    """The mission of ``case`` as ``vehicle`` flies it (the product's default: lookahead at
+    1:400, 400 s)."""
     return with_overrides(default_config(), {**CASES[case], **VEHICLE_OVERRIDES[vehicle]})
 
 

@@ -45,6 +45,10 @@ MAX_ABS_LAT_DEG = 85.0              # origin.lat_deg: bridge.fields.GeoOrigin re
 MAX_WEIGHT = 1e6                    # planner.lambda1, lambda2, wtp_gamma
 MAX_WIND_M_S = 40.0                 # scenario.wind_speed_m_s
 MAX_GUST_SIGMA_M_S = 20.0           # scenario.gust_sigma_m_s
+DEFAULT_MODE = "lookahead"          # the product's default (README, "Choosing a mode")
+# planner.lambda2 of each mode when the configuration says "default" or nothing: paper and
+# robust the paper's first ratio 1:0; lookahead 1:400, chosen from configs/lookahead.yaml
+DEFAULT_LAMBDA2 = {"paper": 0.0, "robust": 0.0, "lookahead": 400.0}
 
 
 @dataclass(frozen=True)
@@ -138,7 +142,9 @@ class PlannerConfig(Section):
     horizon_steps: int = field_(6, lo=1, hi=20)
     replan_period_s: float = field_(4.0, lo=0.0, lo_open=True)
     lambda1: float = field_(1.0, lo=0.0, hi=MAX_WEIGHT)
-    lambda2: float = field_(0.0, lo=0.0, hi=MAX_WEIGHT)
+    # "default": the mode's ratio (DEFAULT_LAMBDA2), resolved to its number when the Config is
+    # built, so a configuration's identity and its rows always hold the number that flew
+    lambda2: float | str = field_("default", lo=0.0, hi=MAX_WEIGHT, choices=("default",))
     wtp_gamma: float = field_(250.0, lo=0.0, hi=MAX_WEIGHT)
     pvis_rings: int = field_(4, lo=1, hi=16)
     pvis_per_ring: int = field_(8, lo=3, hi=64)
@@ -265,7 +271,7 @@ class FuelConfig(Section):
 
 @dataclass(frozen=True)
 class Config(Section):
-    mode: str = field_("robust", choices=("paper", "robust", "lookahead"))
+    mode: str = field_(DEFAULT_MODE, choices=("paper", "robust", "lookahead"))
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     uav: UavConfig = field(default_factory=UavConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -293,6 +299,9 @@ class Config(Section):
 
     def _check_rules(self) -> None:
         """The rules between sections (each section has checked its own keys already)."""
+        if self.planner.lambda2 == "default":                 # the mode's ratio, as a number
+            object.__setattr__(self, "planner", dataclasses.replace(
+                self.planner, lambda2=DEFAULT_LAMBDA2[self.mode]))
         tan_w = self.camera.sensor_width_mm / (2 * self.camera.focal_length_mm)
         if math.radians(self.uav.max_bank_deg) + math.atan(tan_w) >= math.pi / 2:
             raise ConfigError(
@@ -400,8 +409,15 @@ def config_key(dotted: Any) -> tuple[str, ...]:
 
 
 def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
-    """A copy of ``cfg`` with dotted keys replaced (``{"scenario.altitude_m": 200}``), checked."""
+    """A copy of ``cfg`` with dotted keys replaced (``{"scenario.altitude_m": 200}``), checked.
+    A new ``mode`` without a new ``planner.lambda2`` takes the new mode's default ratio if the
+    ratio was at the old mode's (the paper stays one switch away from the default: ``mode:
+    paper`` flies 1:0, not lookahead's 1:400)."""
     data = cfg.to_dict()
+    keys = {config_key(dotted) for dotted in overrides}
+    if ("mode",) in keys and ("planner", "lambda2") not in keys and \
+            cfg.planner.lambda2 == DEFAULT_LAMBDA2[cfg.mode]:
+        data["planner"]["lambda2"] = "default"        # a ratio at its mode's default follows
     for dotted, value in overrides.items():
         *sections, leaf = config_key(dotted)
         node = data

@@ -4,7 +4,8 @@
                   [--json]                        (--scenario FILE: the older name of --config)
     python -m guidance.sitl ... [--out URL ...]     (also: the sim's telemetry to a GCS)
 
-Defaults: one target at 500 m, burn ratio 1:5, 400 s, speedup 20 (``default_config``). Both
+Defaults: the product's (lookahead, burn ratio 1:400, one target at 500 m, 400 s), speedup 20
+(``default_config``). Both
 run as child processes of this one (``sys.executable -m sim_vehicle.cli`` and
 ``-m guidance.daemon_cli``) on a free loopback UDP port, the daemon listening as in the SPEC and the
 sim sending to it; the sim starts its clock when it hears the daemon, flies ``duration`` seconds
@@ -73,8 +74,8 @@ class SitlFailed(RuntimeError):
 
 
 def default_config() -> Config:
-    """One target at 500 m, ratio 1:5 (lambda1 = 1, lambda2 = 5), 400 s."""
-    return with_overrides(config_from_dict({}), {"planner.lambda2": 5.0})
+    """The product's default: lookahead at ratio 1:400, one target at 500 m, 400 s."""
+    return config_from_dict({})
 
 
 @dataclass
@@ -270,7 +271,8 @@ def _operator_marks(daemon: dict, path: np.ndarray) -> tuple[list, list]:
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """``guidance sitl``'s options, for its own parser and ``guidance``'s subcommand."""
     p.add_argument("--config", "--scenario", dest="config", metavar="FILE",
-                   help="configuration YAML (default: one target at 500 m, ratio 1:5, 400 s); "
+                   help="configuration YAML (default: the built-in defaults, lookahead at 1:400, "
+                        "one target at 500 m, 400 s); "
                         "--scenario is its older name")
     p.add_argument("--seed", type=argtypes.seed, default=0, metavar="N",
                    help="scenario seed (default 0)")

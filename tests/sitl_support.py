@@ -31,6 +31,17 @@ class WaitTimeout(AssertionError):
     """A bounded wait ran out of wall time."""
 
 
+def measured_mission():
+    """The mission the daemon's fault and hostile-world tests were measured on: the default
+    of before lookahead became the product's (robust NBO at 1:5, one target at 500 m, 400 s).
+    Their figures (turning energy, which frames each seeded fault hits, the restart's
+    estimates) are that mission's; the product's own mission flies in test_sitl_mission.py
+    and against the real autopilots."""
+    from guidance.config import with_overrides
+    from guidance.sitl import default_config
+    return with_overrides(default_config(), {"mode": "robust", "planner.lambda2": 5.0})
+
+
 def env() -> dict:
     e = dict(os.environ)
     e["MAVLINK20"] = "1"

@@ -37,7 +37,7 @@ def test_missions_differ_only_where_the_case_and_the_airframe_say():
     one, low, two = (at.mission(c, "arduplane") for c in ("500m-1", "200m-1", "500m-2"))
     assert (one.scenario.altitude_m, one.scenario.n_targets) == (500.0, 1)
     assert (low.scenario.altitude_m, two.scenario.n_targets) == (200.0, 2)
-    assert one.planner.lambda2 == 5.0 and one.scenario.duration_s == 400.0
+    assert (one.mode, one.planner.lambda2, one.scenario.duration_s) == ("lookahead", 400.0, 400.0)
     assert at.mission("500m-1", "px4").scenario.target_speed_m_s == 5.0
     assert one.scenario.target_speed_m_s == 10.0
 

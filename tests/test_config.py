@@ -397,3 +397,30 @@ def test_every_origin_the_config_allows_the_geodetic_code_takes():
                 GeoOrigin(lat, lon, alt)               # raises FieldError if it cannot
     with pytest.raises(FieldError):                   # and the config's edge is GeoOrigin's
         GeoOrigin(math.nextafter(bounds["lat_deg"][1], 90.0), 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- the default mode
+
+def test_the_default_is_lookahead_at_1_400_and_the_paper_one_switch_away():
+    assert (Config().mode, Config().planner.lambda2) == ("lookahead", 400.0)
+    assert config_from_dict({}) == Config() == load_config(DEFAULT_YAML)
+    for mode, ratio in (("paper", 0.0), ("robust", 0.0), ("lookahead", 400.0)):
+        for doc in ({"mode": mode}, {"mode": mode, "planner": {"lambda2": "default"}}):
+            cfg = config_from_dict(doc)
+            assert cfg.planner.lambda2 == ratio and type(cfg.planner.lambda2) is float
+            assert cfg.to_dict()["planner"]["lambda2"] == ratio     # the number, never the word
+    assert config_from_dict({"mode": "paper", "planner": {"lambda2": 15}}).planner.lambda2 == 15.0
+    assert "planner.lambda2: must be one of default or a number, got 'auto'" in \
+        _error({"planner": {"lambda2": "auto"}})
+    assert "planner.lambda2: must be >= 0.0, got -1.0" in _error({"planner": {"lambda2": -1}})
+
+
+def test_a_new_mode_takes_its_own_ratio_only_where_the_ratio_was_the_old_modes():
+    default = config_from_dict({})
+    assert with_overrides(default, {"mode": "paper"}).planner.lambda2 == 0.0
+    assert with_overrides(default, {"mode": "paper", "planner.lambda2": 5}).planner.lambda2 == 5.0
+    paper = config_from_dict({"mode": "paper"})
+    assert with_overrides(paper, {"mode": "lookahead"}) == default
+    chosen = config_from_dict({"mode": "robust", "planner": {"lambda2": 20}})
+    assert with_overrides(chosen, {"mode": "paper"}).planner.lambda2 == 20.0   # a choice stays
+    assert with_overrides(default, {"scenario.altitude_m": 200}).planner.lambda2 == 400.0

@@ -20,13 +20,13 @@ import math
 import numpy as np
 import pytest
 from loopback_sitl import LoopbackSitl
-from sitl_support import read_tlog, turning_energy_wh
+from sitl_support import measured_mission, read_tlog, turning_energy_wh
 
 from bridge.dialect import fovtrack
 from bridge.loopback import Faults
 from guidance.config import with_overrides
 from guidance.mission import run_mission
-from guidance.sitl import default_config, summarise
+from guidance.sitl import summarise
 
 HANDOVER_EVENTS = ("waiting", "asking", "in_control", "pilot")   # guidance.handover's states
 pytestmark = pytest.mark.scenario
@@ -39,7 +39,7 @@ def _cfg(duration_s, n_targets=1):
     # publish off: the map messages (tests/test_operator.py) are more frames on the faulted
     # wire, and would move which frames each seeded fault hits; these runs keep the wire
     # their figures were measured on
-    return with_overrides(default_config(), {"scenario.duration_s": duration_s,
+    return with_overrides(measured_mission(), {"scenario.duration_s": duration_s,
                                              "scenario.n_targets": n_targets,
                                              "publish.enabled": False})
 

@@ -77,7 +77,8 @@ def test_shipped_sweeps_load(name):
 @pytest.mark.unit
 def test_identity_is_the_full_resolved_config():
     base = config_from_dict({})
-    same = config_from_dict({"mode": "robust", "scenario": {"altitude_m": 500}})  # defaults
+    same = config_from_dict({"mode": "lookahead", "planner": {"lambda2": 400},  # the defaults
+                             "scenario": {"altitude_m": 500}})
     assert config_hash(base) == config_hash(same)
     for key, value in [("scenario.duration_s", 399.0), ("tracker.gate_prob", 0.99),
                        ("origin.lat_deg", 10.0), ("planner.seed", 1),
@@ -89,8 +90,10 @@ def test_identity_is_the_full_resolved_config():
 @pytest.mark.unit
 def test_added_keys_leave_stored_identities_alone():
     """Keys added to the Config since docs/results was made hash as before while at their
-    defaults: every configuration of the stored results is still one of the sweep files'."""
-    assert config_hash(config_from_dict({})) == "9bc7e1f250cff6ce"
+    defaults: every configuration of the stored results is still one of the sweep files'.
+    robust at its default ratio is the default configuration of before lookahead became the
+    default, identity and all."""
+    assert config_hash(config_from_dict({"mode": "robust"})) == "9bc7e1f250cff6ce"
     summary = (ROOT / "docs" / "results" / "summary.json").read_text()
     stored = set(re.findall(r'"config_hash": "([0-9a-f]{16})"', summary))
     ours = {c.hash for path in sorted(CONFIGS.glob("*.yaml")) if path.name != "default.yaml"
@@ -107,7 +110,7 @@ def test_order_and_extra():
     got = [(c.cfg.scenario.altitude_m, c.cfg.planner.lambda2, c.cfg.planner.kind)
            for c in sw.configs]
     assert got == [(200.0, 0.0, "nbo"), (200.0, 5.0, "nbo"), (1000.0, 0.0, "nbo"),
-                   (1000.0, 5.0, "nbo"), (500.0, 0.0, "straight_level")]
+                   (1000.0, 5.0, "nbo"), (500.0, 400.0, "straight_level")]  # lookahead's
 
 
 BAD = [

@@ -15,13 +15,14 @@ import math
 import numpy as np
 import pytest
 from loopback_sitl import LoopbackSitl
+from sitl_support import measured_mission
 
 from bridge.clock import VehicleClock
 from bridge.dialect import fovtrack
 from bridge.loopback import Faults
 from guidance.config import with_overrides
 from guidance.controller import GuidanceController
-from guidance.sitl import default_config, summarise
+from guidance.sitl import summarise
 from guidance.vehicle_time import MAX_AHEAD_S, VehicleTime
 from sim_vehicle.vehicle import SimWorld
 
@@ -143,7 +144,7 @@ def test_resume_carries_the_belief_over_the_time_away():
 
 # ---- in process ----------------------------------------------------------------------------
 def _cfg(duration_s):
-    return with_overrides(default_config(), {"scenario.duration_s": duration_s,
+    return with_overrides(measured_mission(), {"scenario.duration_s": duration_s,
                                              "scenario.n_targets": 1})
 
 

@@ -15,13 +15,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from loopback_sitl import LoopbackSitl
+from sitl_support import measured_mission
 
 from bridge import codec, detections
 from bridge.dialect import fovtrack
 from guidance.config import with_overrides
 from guidance.flight_metrics import tracking_metrics
 from guidance.frame_intake import CameraAt, FrameGate, FrameIntake, outside_m, pose_at
-from guidance.sitl import default_config
 from guidance.vehicle_state import UavSample
 from sim_vehicle.world import Camera, UavState
 
@@ -29,7 +29,7 @@ SPEEDUP = 20.0
 
 
 def _cfg(duration_s):
-    return with_overrides(default_config(), {"scenario.duration_s": duration_s,
+    return with_overrides(measured_mission(), {"scenario.duration_s": duration_s,
                                              "scenario.n_targets": 1})
 
 

@@ -19,13 +19,13 @@ import math
 
 import pytest
 from loopback_sitl import LoopbackSitl
+from sitl_support import measured_mission
 
 from bridge import codec
 from bridge.dialect import fovtrack
 from bridge.fields import GeoOrigin
 from guidance.config import ConfigError, with_overrides
 from guidance.freshness import Freshness, MaxAges
-from guidance.sitl import default_config
 from guidance.vehicle_state import VehicleState
 
 SPEEDUP = 20.0
@@ -125,16 +125,16 @@ def test_a_camera_frame_older_than_its_limit_is_not_used():
 
 @pytest.mark.unit
 def test_the_limits_are_config_keys_in_vehicle_seconds():
-    cfg = with_overrides(default_config(), {"daemon.position_max_age_s": 2.5,
+    cfg = with_overrides(measured_mission(), {"daemon.position_max_age_s": 2.5,
                                             "daemon.camera_max_age_s": 10.0})
     assert MaxAges.from_config(cfg.daemon) == MaxAges(position_s=2.5, camera_s=10.0)
     with pytest.raises(ConfigError, match=r"daemon.attitude_max_age_s: must be > 0"):
-        with_overrides(default_config(), {"daemon.attitude_max_age_s": 0.0})
+        with_overrides(measured_mission(), {"daemon.attitude_max_age_s": 0.0})
 
 
 # ---- in process: the sim, a ground station, the daemon --------------------------------------
 def _cfg(duration_s):
-    return with_overrides(default_config(), {"scenario.duration_s": duration_s,
+    return with_overrides(measured_mission(), {"scenario.duration_s": duration_s,
                                              "scenario.n_targets": 1})
 
 

@@ -14,7 +14,8 @@ pytestmark = pytest.mark.unit
 
 
 def _cfg(**planner):
-    return config_from_dict({"scenario": {"altitude_m": 500.0}, "planner": planner})
+    return config_from_dict({"mode": "robust", "scenario": {"altitude_m": 500.0},
+                             "planner": planner})
 
 
 def _belief(target_ne, target_v=(0.0, 0.0), heading=0.0, speed=20.0, var=100.0):

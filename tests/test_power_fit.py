@@ -218,7 +218,7 @@ def test_fit_power_refuses_uncovered_cells_in_one_line(own_log, tmp_path, capsys
 
 # ---- fuel.table_file ----------------------------------------------------------------------
 # run_mission(seed 3, 40 s) on the code before fuel.table_file: (energy_wh, error_m_mean)
-STORED = [({"scenario": {"duration_s": 40}},
+STORED = [({"mode": "robust", "scenario": {"duration_s": 40}},     # the default of then
            ("0x1.4e72efb042120p+0", "0x1.7d78f13dc0c90p+2")),
           ({"mode": "paper", "planner": {"lambda2": 20.0}, "scenario": {"duration_s": 40}},
            ("0x1.3d1db12f1cf74p+0", "0x1.abf83147a1976p+2"))]
@@ -239,7 +239,7 @@ def test_the_mission_energy_is_the_tables(tmp_path):
     double = tmp_path / "double.yaml"
     double.write_text(yaml.safe_dump({**TABLE_I, "level_w": [2 * p for p in TABLE_I["level_w"]],
                                       "banked_w": [2 * p for p in TABLE_I["banked_w"]]}))
-    cfg = config_from_dict({"scenario": {"duration_s": 40}})
+    cfg = config_from_dict({"planner": {"lambda2": 0.0}, "scenario": {"duration_s": 40}})
     base = run_mission(cfg, 3)
     twice = run_mission(with_overrides(cfg, {"fuel.table_file": str(double)}), 3)
     assert twice.error_m_mean == base.error_m_mean

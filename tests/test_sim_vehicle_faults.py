@@ -15,13 +15,21 @@ import time
 import numpy as np
 import pytest
 from loopback_sitl import LoopbackSitl
-from sitl_support import LOCALHOST, fly_while, start_daemon, start_sim, write_config, write_cue
+from sitl_support import (
+    LOCALHOST,
+    fly_while,
+    measured_mission,
+    start_daemon,
+    start_sim,
+    write_config,
+    write_cue,
+)
 
 from bridge.dialect import fovtrack
 from bridge.link import free_udp_port
 from bridge.signing import key_from_passphrase, wall_timestamp
 from guidance.config import with_overrides
-from guidance.sitl import default_config, summarise
+from guidance.sitl import summarise
 
 pytestmark = pytest.mark.scenario
 
@@ -50,7 +58,7 @@ def _loiter_command():
 
 
 def _fly_with_injector(tmp_path, datagrams, *, signing: bool, duration_s=40.0):
-    cfg = with_overrides(default_config(), {"scenario.duration_s": duration_s})
+    cfg = with_overrides(measured_mission(), {"scenario.duration_s": duration_s})
     cfg_path, cue = write_config(tmp_path, cfg), write_cue(tmp_path, cfg, 0)
     extra = ()
     if signing:
@@ -125,7 +133,7 @@ def test_bad_command_fields_are_rejected_and_counted():
                 sent[0] += 1
             next_wall[0] = max(next_wall[0], rig.wall()) + 0.01
 
-    cfg = with_overrides(default_config(), {"scenario.duration_s": 40.0})
+    cfg = with_overrides(measured_mission(), {"scenario.duration_s": 40.0})
     with LoopbackSitl(cfg, 0, speedup=20.0, watch=True) as rig:
         rig.each_wait.append(inject)
         rig.fly()                    # ... until it stops

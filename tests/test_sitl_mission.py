@@ -54,14 +54,18 @@ def _turning_wh(energy_wh: float, speeds_m_s, cfg) -> float:
     return turning_energy_wh(energy_wh, speeds_m_s, cfg.planner.step_s)
 
 
-def _check_energy(s: dict, sim: dict, ref, cfg, turn_rel: float) -> None:
-    """Energy within 6 % of run_mission's, and the part spent turning within ``turn_rel`` (6 %
-    of the whole would let straight-and-level flight through: turning is 8-12 % of it)."""
+def _check_energy(s: dict, sim: dict, ref, cfg, turn_of_whole: float) -> None:
+    """Energy within 6 % of run_mission's, and the part spent turning within ``turn_of_whole``
+    of the whole (6 % of the whole would let straight-and-level flight through). Turning is
+    8-12 % of the whole in robust at 1:5, where these bounds were first 10 and 25 % of the
+    turning part, and 4.5-6 % in lookahead at 1:400, which flies straighter; the same
+    missions over MAVLink and in process part by chaos, seed 1-4 by 0.005-0.04 Wh of 3.5 in
+    either mode, so the bound is put on the whole, as large as it was (1 and 2.5 %)."""
     assert s["energy_wh"] == pytest.approx(ref.energy_wh, rel=0.06)
     turn_ref = _turning_wh(ref.energy_wh, ref.history["uav"][:, 2], cfg)
-    assert turn_ref > 0.05 * ref.energy_wh
+    assert turn_ref > 0.03 * ref.energy_wh                 # it turns: level flight would be 0
     turn = _turning_wh(s["energy_wh"], [x["uav"][2] for x in sim["steps"]], cfg)
-    assert turn == pytest.approx(turn_ref, rel=turn_rel)
+    assert turn == pytest.approx(turn_ref, abs=turn_of_whole * ref.energy_wh)
 
 
 def _common_checks(s: dict, cfg) -> None:
@@ -85,7 +89,7 @@ def test_one_target_mission_in_process():
     ref = _reference(cfg, 1)
     _common_checks(s, cfg)
     assert s["all_observed"] and s["error_m_mean"] < 20.0 and s["observed_pct"][0] >= 40.0
-    _check_energy(s, sim, ref, cfg, turn_rel=0.1)
+    _check_energy(s, sim, ref, cfg, turn_of_whole=0.01)
 
 
 def test_two_target_mission_and_its_report(tmp_path):
@@ -95,7 +99,8 @@ def test_two_target_mission_and_its_report(tmp_path):
     _common_checks(s, cfg)
     assert s["all_observed"] and s["error_m_mean"] < 40.0
     assert min(s["observed_pct"]) >= 15.0
-    _check_energy(s, json.loads((tmp_path / "sim.json").read_text()), ref, cfg, turn_rel=0.25)
+    _check_energy(s, json.loads((tmp_path / "sim.json").read_text()), ref, cfg,
+                  turn_of_whole=0.025)
     # the report: summary, plot, a tlog with both directions in it
     assert json.loads((tmp_path / "summary.json").read_text())["plans"] == s["plans"]
     png = plot(tmp_path)
@@ -111,13 +116,13 @@ def test_guidance_sitl_command_json_and_pymavlink_reads_the_tlog(tmp_path, capsy
     as a process is the next test's)."""
     monkeypatch.setenv("MAVLINK20", "1")                 # main sets it; keep it to this test
     report = tmp_path / "report"
-    code = sitl.main(["--duration", "24", "--speedup", "40", "--seed", "3", "--report",
+    code = sitl.main(["--duration", "24", "--speedup", "20", "--seed", "3", "--report",
                       str(report), "--json"])
     res = capsys.readouterr()
     assert code == 0, res.err[-2000:]
     out = json.loads(res.out.strip().splitlines()[-1])
     assert set(SPEC_KEYS) <= set(out)
-    assert out["duration_s"] == 24.0 and out["speedup"] == 40.0 and out["plans"] == 6
+    assert out["duration_s"] == 24.0 and out["speedup"] == 20.0 and out["plans"] == 6
     assert isinstance(out["observed_pct"], list) and len(out["observed_pct"]) == 1
     for name in ("summary.json", "trajectory.png", "daemon.tlog", "sim.json", "daemon.json"):
         assert (report / name).stat().st_size > 0, name
@@ -152,11 +157,11 @@ def test_the_guidance_command_runs_sitl_and_the_daemon_form(tmp_path, capsys, mo
     here for the other refusals (each process costs an interpreter's start)."""
     report = tmp_path / "r"
     res = subprocess.run([sys.executable, "-m", "guidance", "sitl", "--duration", "12",
-                          "--speedup", "40", "--report", str(report), "--json"],
+                          "--speedup", "20", "--report", str(report), "--json"],
                          capture_output=True, text=True, timeout=120, env=env(), cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
-    assert set(SPEC_KEYS) <= set(out) and out["plans"] == 3 and out["speedup"] == 40.0
+    assert set(SPEC_KEYS) <= set(out) and out["plans"] == 3 and out["speedup"] == 20.0
     res = subprocess.run([sys.executable, "-m", "guidance", "--mavlink", "udp:127.0.0.1:9",
                           "--cue", str(tmp_path / "none")], capture_output=True, text=True,
                          timeout=60, env=env(), cwd=tmp_path)

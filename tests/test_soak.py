@@ -19,12 +19,13 @@ import time
 
 import numpy as np
 import pytest
+from sitl_support import measured_mission
 from udp_fault_relay import FaultRelay
 
 from bridge.link import free_udp_port
 from guidance.config import with_overrides
 from guidance.planner import Belief, CostModel
-from guidance.sitl import default_config, fly
+from guidance.sitl import fly
 
 pytestmark = [pytest.mark.scenario, pytest.mark.slow]
 
@@ -93,7 +94,7 @@ def _kernel_ms(cfg) -> float:
 def test_two_hours_at_20x_through_loss_and_jitter(tmp_path):
     # two hours outlast the simulated pack: its failsafe (tested in test_sim_battery) would
     # send the vehicle home at about 2,200 s, so its levels are off here
-    cfg = with_overrides(default_config(), {"scenario.duration_s": DURATION_S,
+    cfg = with_overrides(measured_mission(), {"scenario.duration_s": DURATION_S,
                                             "sim.battery_low_pct": 0.0,
                                             "sim.battery_critical_pct": 0.0})
     port = free_udp_port()

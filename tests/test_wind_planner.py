@@ -116,8 +116,8 @@ def test_baselines_steer_the_ground_track_in_wind():
 def test_in_8_m_s_of_wind_the_aware_plan_sees_the_target_more_often():
     """Seeds 0-2, one target at 500 m, 400 s, wind 8 m/s from a random direction per seed.
     Measured on this code (seeds 0-5): observed 73 % aware, 58 % unaware, 74 % in still air;
-    mean error 3.7 m, 4.4 m and 4.4 m."""
-    base = default_config()
+    mean error 3.7 m, 4.4 m and 4.4 m. Robust at 1:5, the mission it was measured on."""
+    base = with_overrides(default_config(), {"mode": "robust", "planner.lambda2": 5.0})
     windy = with_overrides(base, {"scenario.wind_speed_m_s": 8.0,
                                   "scenario.wind_from_deg": "random"})
     unaware = with_overrides(windy, {"planner.wind_aware": False})
