@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 SWEEP = {
     "name": "report-test", "runs": 4,
-    "base": {"scenario": {"duration_s": 24.0}},
+    "base": {"mode": "robust", "scenario": {"duration_s": 24.0}},
     "grids": [{"mode": ["paper", "robust"], "scenario.altitude_m": [500, 1000],
                "planner.lambda2": [0, 20]}],
     "extra": [{"planner.kind": "lead_pursuit", "scenario.altitude_m": 500},
@@ -189,8 +189,10 @@ def test_figures_and_checks(rendered):
     assert "- Floor: lowest run energy" in md and "straight & level" in md
 
 
-def _synthetic(tmp_path, energy, files=("paper.yaml",)):
-    """The sweeps of ``files`` (400 s configurations) with made-up rows: energy(cfg, seed)."""
+def _synthetic(tmp_path, energy, files=("paper.yaml",), lost=lambda cfg, seed: 0,
+               error=lambda cfg, seed: 1.0):
+    """The sweeps of ``files`` (400 s configurations) with made-up rows: energy(cfg, seed),
+    lost_at_end(cfg, seed) and the error(cfg, seed) of every target."""
     db = tmp_path / "syn.sqlite"
     with Store.open(db) as st:
         for sweep in (load_sweep(ROOT / "configs" / name) for name in files):
@@ -199,10 +201,12 @@ def _synthetic(tmp_path, energy, files=("paper.yaml",)):
                 for seed in range(5):
                     n_t = sc.cfg.scenario.n_targets
                     row = {c: 0.0 for c in RUN_COLUMNS}
+                    err = error(sc.cfg, seed)
                     row.update(config_hash=sc.hash, seed=seed, energy_wh=energy(sc.cfg, seed),
-                               error_m_per_target=[1.0] * n_t, observed_pct=[50.0] * n_t,
-                               error_m_mean=1.0, observed_pct_mean=50.0, all_observed=1,
-                               lost_at_end=0, plans=100, host="x", cpu_s=0.5, wall_s=0.5)
+                               error_m_per_target=[err] * n_t, observed_pct=[50.0] * n_t,
+                               error_m_mean=err, observed_pct_mean=50.0, all_observed=1,
+                               lost_at_end=lost(sc.cfg, seed), plans=100, host="x", cpu_s=0.5,
+                               wall_s=0.5)
                     st.insert_run(row)
     return db
 
@@ -228,6 +232,45 @@ def test_ratios_past_the_papers_grid_get_rows_not_the_gain(tmp_path):
     trend = [r for r in md.splitlines() if r.startswith("- Trend: robust mode, 1 target, 500 m")]
     assert trend[0].endswith("falls monotonically; past the paper's ratios: 1:40 11.26 Wh, "
                              "1:80 11.34 Wh, 1:160 11.50 Wh")
+
+
+@pytest.mark.unit
+def test_lookahead_against_the_baselines_and_the_clairvoyant(tmp_path):
+    """configs/lookahead_default.yaml with made-up rows: lookahead beats every baseline but
+    lead pursuit (cheaper, as erring), and with two targets the clairvoyant keeps both in 3 of
+    5 runs where lookahead keeps them in 2 and robust in 1: shares of 67 and 33 %."""
+    def energy(cfg, seed):
+        kind = cfg.planner.kind
+        return {"lead_pursuit": 11.0, "nbo": 12.0 if cfg.mode == "lookahead" else 13.0}.get(
+            kind, 14.0) + 0.01 * seed
+
+    def lost(cfg, seed):
+        kept = {"clairvoyant": 3, "nbo": 2 if cfg.mode == "lookahead" else 1}.get(
+            cfg.planner.kind, 0)
+        return int(cfg.scenario.n_targets == 2 and seed >= kept)
+
+    def error(cfg, seed):
+        return 2.0 if cfg.planner.kind in ("nbo", "lead_pursuit") else 9.0
+
+    db = _synthetic(tmp_path, energy, files=("lookahead_default.yaml",), lost=lost, error=error)
+    assert cli_main(["report", str(db), str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "README.md").read_text()
+
+    def rows(title: str) -> list[list[str]]:      # a table's body rows, cells stripped
+        body = md.split(title, 1)[1].split("\n\n", 2)[1]
+        return [[c.strip() for c in r.strip("|").split("|")] for r in body.splitlines()[2:]]
+
+    la = rows("Lookahead NBO ratios at least as good")
+    assert [r[:2] for r in la] == [[n, a] for n in "12" for a in ("200 m", "500 m", "1000 m")]
+    for r in la:                # SLSQP, lead pursuit, vector field, greedy, one ratio for all
+        assert r[2] == r[4] == r[5] == "1:400" and r[6] == "none"
+        assert r[3].startswith("none (baseline 11.0")
+    robust = rows("Robust NBO ratios at least as good")
+    assert [r[2] for r in robust] == ["1:0, 1:20"] * 3 + ["1:0"] * 3
+    share = rows("Every target seen through the last 100 s")
+    assert [(r[1], r[2], r[3], r[4], r[5][:4], r[6][:4], r[7]) for r in share] == [
+        (a, "lookahead", "1:400", "5 / 5", "60.0", "40.0", "67 %")
+        for a in ("200 m", "500 m", "1000 m")]
 
 
 @pytest.mark.unit

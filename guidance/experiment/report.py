@@ -125,18 +125,19 @@ def check_modes(entries: list[Entry]) -> list[str]:
             + "; ".join(worse)]
 
 
-def check_baselines(entries: list[Entry]) -> str:
-    """Per (targets, altitude): which robust NBO ratios are at least as good as each baseline
-    in both mean energy and median error, and whether one ratio beats them all."""
-    base = [e for e in entries if not e.is_nbo and e.mode == "robust"]
-    if not base:
+def check_baselines(entries: list[Entry], mode: str = "robust") -> str:
+    """Per (targets, altitude): which NBO ratios of ``mode`` are at least as good as each
+    baseline (the baselines fly robust mode's tracker) in both mean energy and median error,
+    and whether one ratio beats them all."""
+    base = [e for e in entries if e.planner in BASELINE_NAMES and e.mode == "robust"]
+    if not base or not _nbo(entries, mode=mode):
         return ""
     names = [p for p in BASELINE_NAMES if any(e.planner == p for e in base)]
     header = ["Targets", "Altitude"] + [BASELINE_NAMES[p] for p in names] + \
         ["one ratio beats all but the floor"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for nt, alt in sorted({(e.n_targets, e.altitude_m) for e in base}):
-        nbo = sorted(_nbo(entries, mode="robust", n_targets=nt, altitude_m=alt),
+        nbo = sorted(_nbo(entries, mode=mode, n_targets=nt, altitude_m=alt),
                      key=lambda e: e.ratio_value)
         row = [str(nt), f"{alt:g} m"]
         common = None
@@ -161,6 +162,34 @@ def check_baselines(entries: list[Entry]) -> str:
                 common = set(wins) if common is None else common & set(wins)
         row.append(", ".join(e.ratio for e in nbo if e.ratio in common) if common else "none")
         lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def check_clairvoyant_share(entries: list[Entry]) -> str:
+    """Two or more targets, per altitude: the runs in which every target was seen through the
+    last 100 s, for the clairvoyant (NBO on the true targets) and for each NBO cell of the same
+    mode and ratio, and that figure as a share of the clairvoyant's."""
+    clair = [e for e in entries if e.planner == "clairvoyant" and e.n_targets >= 2]
+    if not clair:
+        return ""
+
+    def kept(e: Entry) -> tuple[float, float, float]:
+        return prop_ci(sum(not r["lost_at_end"] for r in e.rows), len(e.rows))
+
+    lines = ["Every target seen through the last 100 s, against the clairvoyant of the same "
+             "mode and ratio (share = ours / the clairvoyant's)", "",
+             "| Targets | Altitude | Mode | Ratio | Runs | Clairvoyant (%) [95% CI] | NBO (%) "
+             "[95% CI] | Share |", "|---|---|---|---|---:|---:|---:|---:|"]
+    for c in sorted(clair, key=lambda e: (e.n_targets, e.altitude_m, e.mode, e.ratio_value)):
+        ours = [e for e in _nbo(entries, mode=c.mode, n_targets=c.n_targets,
+                                altitude_m=c.altitude_m) if e.ratio == c.ratio]
+        pc, lo_c, hi_c = kept(c)
+        for e in ours:
+            po, lo, hi = kept(e)
+            share = f"{100 * po / pc:.0f} %" if pc > 0 else "—"
+            lines.append(f"| {c.n_targets} | {c.altitude_m:g} m | {c.mode} | {c.ratio} | "
+                         f"{len(e.rows)} / {len(c.rows)} | {pc:.1f} [{lo_c:.1f}, {hi_c:.1f}] | "
+                         f"{po:.1f} [{lo:.1f}, {hi:.1f}] | {share} |")
     return "\n".join(lines)
 
 
@@ -213,15 +242,16 @@ def _family_markdown(fam: Family, outdir: Path, prefix: str, figures: bool) -> t
     for line in check_modes(fam.entries):
         parts.append(f"- Modes: {line}")
     parts.append("")
-    bl = check_baselines(fam.entries)
-    if bl:
-        parts += ["Robust NBO ratios at least as good as each baseline in both mean energy "
-                  "and median error (straight & level is the energy floor: nothing that "
-                  "manoeuvres beats it in energy, so it is left out of the last column):",
-                  "", bl, ""]
-    two = check_two_targets_low(fam.entries)
-    if two:
-        parts += [two, ""]
+    for mode in ("robust", "lookahead"):
+        bl = check_baselines(fam.entries, mode)
+        if bl:
+            parts += [f"{mode.capitalize()} NBO ratios at least as good as each baseline in "
+                      "both mean energy and median error (straight & level is the energy "
+                      "floor: nothing that manoeuvres beats it in energy, so it is left out of "
+                      "the last column):", "", bl, ""]
+    for table in (check_two_targets_low(fam.entries), check_clairvoyant_share(fam.entries)):
+        if table:
+            parts += [table, ""]
     if figures:
         try:
             figs = render_figures(fam.entries, outdir, prefix, fam.floor_wh)
