@@ -133,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     if not args.cue:
         log.info("no --cue: starting from a diffuse prior around the local origin")
-    log.info("%s profile, %d target(s), listening on %s", args.autopilot, prior.n_targets,
+    pl = cfg.planner
+    log.info("%s profile, %d target(s), %s mode, planner %s at ratio %g:%g, listening on %s",
+             args.autopilot, prior.n_targets, cfg.mode, pl.kind, pl.lambda1, pl.lambda2,
              args.mavlink)
     signal.signal(signal.SIGTERM, lambda signum, frame: daemon.stop())
     code = 0
