@@ -21,8 +21,9 @@ from guidance.config import (
     MAX_DURATION_S,
     Config,
     config_from_dict,
+    document_with_overrides,
     load_config,
-    with_overrides,
+    read_yaml,
 )
 
 EXIT_BAD_INPUT = 2                 # every command's exit code for input it refuses
@@ -104,7 +105,8 @@ def configuration(args: argparse.Namespace, flag_keys: dict[str, str] | None = N
     cfg = load_config(args.config) if args.config else config_from_dict({})
     given = {key: getattr(args, name) for name, key in (flag_keys or {}).items()
              if getattr(args, name) is not None}
-    return with_overrides(cfg, given) if given else cfg
+    return document_with_overrides(read_yaml(args.config) if args.config else {}, given) \
+        if given else cfg
 
 
 def log_to_stderr(quiet: bool) -> None:

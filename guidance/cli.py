@@ -31,8 +31,9 @@ from guidance.config import (
     ConfigError,
     config_from_dict,
     config_key,
+    document_with_overrides,
     load_config,
-    with_overrides,
+    read_yaml,
 )
 
 # The commands' own modules (mission, bench, daemon_cli, experiment.cli, mapview) and matplotlib
@@ -75,9 +76,10 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 def resolve_config(path: str | None, sets: list[str]) -> Config:
     """The configuration of a run: defaults, then ``--config FILE``, then ``--set`` items."""
-    cfg = load_config(path) if path else config_from_dict({})
+    cfg = load_config(path) if path else config_from_dict({})     # the file's errors first
     overrides = parse_overrides(sets or [])
-    return with_overrides(cfg, overrides) if overrides else cfg
+    return document_with_overrides(read_yaml(path) if path else {}, overrides) if overrides \
+        else cfg
 
 
 # --------------------------------------------------------------------------- the parser

@@ -27,6 +27,7 @@ the origin within the latitudes the flat-earth frame of ``bridge.fields.GeoOrigi
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -423,6 +424,26 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
         node = data
         for section in sections:
             node = node[section]
+        node[leaf] = value
+    return config_from_dict(data)
+
+
+def document_with_overrides(doc: dict | None, overrides: dict[str, Any]) -> Config:
+    """The Config of a configuration document (a YAML file's or a sweep's ``base``) with dotted
+    keys set in the document first: what the document gives stays as given (its
+    ``planner.lambda2: 400`` stays 400 whatever ``mode`` an override sets), and what it leaves
+    out takes its default in the configuration that results (the ratio, its mode's)."""
+    data = copy.deepcopy(doc) if doc else {}
+    if not isinstance(data, dict):
+        return config_from_dict(data)                    # its one-line error
+    for dotted, value in overrides.items():
+        *sections, leaf = config_key(dotted)
+        node = data
+        for depth, section in enumerate(sections):
+            node = node.setdefault(section, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{'.'.join(sections[:depth + 1])}: must be a mapping of "
+                                  f"keys, got {node!r}")
         node[leaf] = value
     return config_from_dict(data)
 

@@ -424,3 +424,26 @@ def test_a_new_mode_takes_its_own_ratio_only_where_the_ratio_was_the_old_modes()
     chosen = config_from_dict({"mode": "robust", "planner": {"lambda2": 20}})
     assert with_overrides(chosen, {"mode": "paper"}).planner.lambda2 == 20.0   # a choice stays
     assert with_overrides(default, {"scenario.altitude_m": 200}).planner.lambda2 == 400.0
+
+
+def test_a_documents_own_keys_stay_and_its_missing_ones_take_the_resulting_defaults(tmp_path):
+    from guidance.cli import resolve_config
+    from guidance.config import document_with_overrides
+    from guidance.experiment.sweep import sweep_from_dict
+
+    given = {"mode": "lookahead", "planner": {"lambda2": 400}}
+    assert document_with_overrides(given, {"mode": "robust"}).planner.lambda2 == 400.0
+    assert document_with_overrides({}, {"mode": "robust"}).planner.lambda2 == 0.0
+    assert given == {"mode": "lookahead", "planner": {"lambda2": 400}}       # not changed
+    sw = sweep_from_dict({"base": given, "grids": [{"mode": ["robust", "paper"]}]})
+    assert [c.cfg.planner.lambda2 for c in sw.configs] == [400.0, 400.0]
+    sw = sweep_from_dict({"axes": {"mode": ["robust", "lookahead"]}})
+    assert [c.cfg.planner.lambda2 for c in sw.configs] == [0.0, 400.0]
+    path = tmp_path / "c.yaml"
+    path.write_text("mode: lookahead\nplanner:\n  lambda2: 400\n")
+    assert resolve_config(str(path), ["mode=paper"]).planner.lambda2 == 400.0
+    path.write_text("mode: lookahead\n")
+    assert resolve_config(str(path), ["mode=paper"]).planner.lambda2 == 0.0
+    assert resolve_config(None, ["mode=paper"]).mode == "paper"
+    with pytest.raises(ConfigError, match=r"^planner: must be a mapping of keys, got 5$"):
+        document_with_overrides({"planner": 5}, {"planner.lambda2": 1})

@@ -44,9 +44,9 @@ from guidance.config import (
     ConfigError,
     config_from_dict,
     config_key,
+    document_with_overrides,
     identity_dict,
     read_yaml,
-    with_overrides,
 )
 
 DEFAULT_RUNS = 500                    # paper VII: 500 Monte Carlo runs per configuration
@@ -160,8 +160,9 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
     runs = doc.get("runs", DEFAULT_RUNS)
     if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= MAX_RUNS:
         raise ExperimentError(f"runs: must be an integer >= 1 and <= {MAX_RUNS}, got {runs!r}")
+    base_doc = doc.get("base") or {}
     try:
-        base = config_from_dict(doc.get("base") or {})
+        base = config_from_dict(base_doc)
     except ConfigError as exc:
         raise ExperimentError(f"base.{exc}") from None
 
@@ -208,7 +209,7 @@ def _expand(doc: Any, path: str, name: str | None) -> Sweep:
     configs, seen = [], {}
     for where, overrides in entries:
         try:
-            cfg = with_overrides(base, overrides) if overrides else base
+            cfg = document_with_overrides(base_doc, overrides) if overrides else base
         except ConfigError as exc:
             raise ExperimentError(f"{where}: {exc}") from None
         h = config_hash(cfg)
