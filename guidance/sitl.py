@@ -4,7 +4,7 @@
                   [--json]                        (--scenario FILE: the older name of --config)
     python -m guidance.sitl ... [--out URL ...]     (also: the sim's telemetry to a GCS)
 
-Defaults: the product's (lookahead, burn ratio 1:400, one target at 500 m, 400 s), speedup 20
+Defaults: the product's (lookahead, burn ratio 1:400, one target at 500 m, 400 s), speedup 10
 (``default_config``). Both
 run as child processes of this one (``sys.executable -m sim_vehicle.cli`` and
 ``-m guidance.daemon_cli``) on a free loopback UDP port, the daemon listening as in the SPEC and the
@@ -57,7 +57,9 @@ from guidance.sitl_calibrate import calibrate as calibrate_on
 from guidance.sitl_vehicles import SitlBinaryMissing, SitlVehicleError
 from sim_vehicle.vehicle import SimWorld
 
-DEFAULT_SPEEDUP = 20.0
+# a lookahead plan takes about 13 ms here: 0.13 s of vehicle time at 10x, 0.26 s at 20x, where
+# the bundled vehicle beside the autopilots saw 58 % of its plans past the 0.5 s deadline
+DEFAULT_SPEEDUP = 10.0
 DEFAULT_REPORT_DIR = "sitl_report"
 # wall seconds for two interpreters to start and find each other: a fresh checkout's first run
 # compiles the numeric kernels (6 s idle, over 60 s on a loaded 2-core machine; cached after)
