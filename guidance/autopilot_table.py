@@ -27,6 +27,7 @@ import numpy as np
 from guidance import argtypes
 from guidance.argtypes import EXIT_BAD_INPUT, json_safe
 from guidance.config import Config, with_overrides
+from guidance.experiment.sweep import config_hash
 from guidance.sitl import SitlFailed, SitlTimeout, default_config, fly
 from guidance.sitl_autopilot import (
     AutopilotRunFailed,
@@ -72,6 +73,16 @@ def mission(case: str, vehicle: str) -> Config:
     return with_overrides(default_config(), {**CASES[case], **VEHICLE_OVERRIDES[vehicle]})
 
 
+def mission_hash(case: str, vehicle: str) -> str:
+    """The identity of the configuration ``case`` flies on ``vehicle`` (``config_hash``):
+    each row carries it, so a table is never continued with another mode, ratio or default."""
+    return config_hash(mission(case, vehicle))
+
+
+class TableMismatch(ValueError):
+    """``OUT/rows.jsonl`` holds rows of another mission than this code's: a one-line refusal."""
+
+
 def jobs(cases: Iterable[str], vehicles: Iterable[str], seeds: Iterable[int]) -> list[Job]:
     """Case by case, seed by seed, each seed on every autopilot: a cut-short table has whole
     cases and whole seeds."""
@@ -97,7 +108,8 @@ def run_job(job: Job, paths: dict[str, Path], out: Path, instance: int) -> dict:
     the logs under ``out/runs``."""
     cfg = mission(job.case, job.vehicle)
     root = out / "runs" / f"{job.case}-{job.vehicle}-{job.seed}"
-    head = {"case": job.case, "vehicle": job.vehicle, "seed": job.seed}
+    head = {"case": job.case, "vehicle": job.vehicle, "seed": job.seed,
+            "mission": mission_hash(job.case, job.vehicle)}
     try:
         ref = fly(airframe_config(cfg, job.vehicle), job.seed, SIM_SPEEDUP, root / "sim")
         s = fly_autopilot(cfg, job.seed, job.vehicle, paths[job.vehicle], root / job.vehicle,
@@ -113,10 +125,22 @@ def run_job(job: Job, paths: dict[str, Path], out: Path, instance: int) -> dict:
 
 def measure(todo: list[Job], paths: dict[str, Path], out: Path, instance: int,
             progress: Callable[[str], None]) -> list[dict]:
-    """Run the jobs not yet in ``out/rows.jsonl``, appending each row as it comes."""
-    out.mkdir(parents=True, exist_ok=True)
+    """Run the jobs not yet in ``out/rows.jsonl``, appending each row as it comes. Rows of
+    another mission (``mission_hash``), or of a table older than the hash, are refused
+    (``TableMismatch``) before anything flies."""
     rows_path = out / "rows.jsonl"
     rows = load_rows(rows_path)
+    for r in rows:
+        want = mission_hash(r["case"], r["vehicle"]) if r.get("case") in CASES and \
+            r.get("vehicle") in SPEEDUP else None
+        if r.get("mission") != want:
+            why = ("does not name its mission (a table from before rows did)"
+                   if "mission" not in r else f"was flown with mission {r['mission']}, "
+                   f"not this code's {want}")
+            raise TableMismatch(f"{rows_path}: the row of {r.get('case')} "
+                                f"{r.get('vehicle')} seed {r.get('seed')} {why}; fly into a "
+                                f"new --out directory")
+    out.mkdir(parents=True, exist_ok=True)
     whole = "".join(json.dumps(r) + "\n" for r in rows)
     if rows_path.exists() and rows_path.read_text() != whole:
         rows_path.write_text(whole)              # a torn last line off, before appending
@@ -280,7 +304,11 @@ def run(paths: dict[str, Path], out: Path, cases: list[str], vehicles: list[str]
     def progress(line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
-    rows = measure(jobs(cases, vehicles, seeds), paths, out, instance, progress)
+    try:
+        rows = measure(jobs(cases, vehicles, seeds), paths, out, instance, progress)
+    except TableMismatch as e:
+        print(f"guidance bench autopilots: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     summary = aggregate(rows)
     table = format_table(summary)
     (out / "table.md").write_text(

@@ -9,6 +9,8 @@ import pytest
 
 from guidance import autopilot_table as at
 from guidance.cli import main
+from guidance.config import with_overrides
+from guidance.experiment.sweep import config_hash
 
 pytestmark = pytest.mark.unit
 
@@ -22,7 +24,8 @@ def _row(case, vehicle, seed, err, obs, **kw):
             "deadline_misses": 1, "plans": 100, "crashed": False, "all_observed": True,
             "lost_at_end": False, "wall_s": 60.0, "speedup_achieved": 9.5,
             "sim": {"error_m_mean": 6.0, "observed_pct": [60.0], "energy_wh": 12.5,
-                    "deadline_misses": 0, "plans": 100, "wall_s": 25.0}}
+                    "deadline_misses": 0, "plans": 100, "wall_s": 25.0},
+            "mission": at.mission_hash(case, vehicle)}
     return {**base, **kw}
 
 
@@ -57,6 +60,26 @@ def test_rows_survive_a_torn_last_line_and_are_not_flown_again(tmp_path, monkeyp
     assert flown == [("500m-1", "arduplane", 1)]
     assert sorted(r["seed"] for r in got) == [0, 1]
     assert len(at.load_rows(rows)) == 2                       # the new row appended whole
+
+
+@pytest.mark.parametrize("mission,says", [
+    (None, "seed 0 does not name its mission (a table from before rows did); fly into a new "
+           "--out directory"),
+    ("0123456789abcdef", "seed 0 was flown with mission 0123456789abcdef, not this code's "),
+])
+def test_rows_of_another_mission_are_refused_before_anything_flies(mission, says, tmp_path,
+                                                                   monkeypatch, capsys):
+    row = _row("500m-1", "arduplane", 0, 10.0, [40.0], mission=mission)
+    if mission is None:
+        del row["mission"]
+    (tmp_path / "rows.jsonl").write_text(json.dumps(row) + "\n")
+    monkeypatch.setattr(at, "run_job", lambda *a: pytest.fail("flew"))
+    assert at.run({}, tmp_path, ["500m-1"], ["arduplane"], [0, 1], 9, False) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and says in err
+    assert not (tmp_path / "table.md").exists()
+    robust = with_overrides(at.mission("500m-1", "arduplane"), {"mode": "robust"})
+    assert config_hash(robust) != at.mission_hash("500m-1", "arduplane")
 
 
 def test_aggregate_means_extremes_and_failures():
