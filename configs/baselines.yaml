@@ -1,6 +1,6 @@
 # The baselines on the paper's scenarios: the same altitudes, targets and seeds as
-# configs/paper.yaml and configs/robust.yaml (run i uses seed i everywhere), in the product's
-# default robust mode (the tracker takes negative information; the baselines' steering never
+# configs/paper.yaml and configs/robust.yaml (run i uses seed i everywhere), in robust mode
+# (the tracker takes negative information; the baselines' steering never
 # uses the cost). Planners (guidance/planner/baselines.py, guidance/planner/baseline.py):
 #   slsqp           the fmincon-like gradient planner on the cost of eq. 6 (ratio 1:0)
 #   lead_pursuit    toward the tracks' centroid predicted 4 s ahead

@@ -1,4 +1,5 @@
-# The paper's Monte Carlo grid (section VII) in the product's default `robust` mode:
+# The paper's Monte Carlo grid (section VII) in `robust` mode (the product's default before
+# lookahead):
 # one target at 200, 500 and 1000 m with burn ratios lambda1:lambda2 = 1:0, 1:1, 1:5, 1:10,
 # 1:15 and 1:20; two targets at the same altitudes with 1:0 to 1:15. 500 runs of 400 s per
 # configuration: 33 configurations, 16,500 runs. Run i of every configuration uses seed i,
@@ -8,7 +9,7 @@
 # identity is the hash of its whole resolved configuration, so editing any key here or there
 # starts fresh rows instead of reusing these.
 name: robust
-description: The paper's grid in the product's default robust mode (expected detection in the planner, negative information in the tracker).
+description: The paper's grid in robust mode (expected detection in the planner, negative information in the tracker).
 runs: 500                        # paper VII: 500 Monte Carlo runs per configuration
 base:
   mode: robust                   # SPEC "Two modes": p_vis in the planner, negative information in the tracker

@@ -440,7 +440,9 @@ def document_with_overrides(doc: dict | None, overrides: dict[str, Any]) -> Conf
         *sections, leaf = config_key(dotted)
         node = data
         for depth, section in enumerate(sections):
-            node = node.setdefault(section, {})
+            if node.get(section) is None:                # absent, or left empty in YAML
+                node[section] = {}
+            node = node[section]
             if not isinstance(node, dict):
                 raise ConfigError(f"{'.'.join(sections[:depth + 1])}: must be a mapping of "
                                   f"keys, got {node!r}")

@@ -69,6 +69,9 @@ def check_value(path: str, value: Any, tp, meta: dict) -> Any:
                 raise ConfigError(f"{path}: must be one of {', '.join(meta['choices'])} "
                                   f"or a number, got {value!r}")
             return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: must be one of {', '.join(meta['choices'])} "
+                              f"or a number, got {value!r}")
         return check_value(path, value, float, {**meta, "choices": None})
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -1,7 +1,8 @@
 """The daemon against real autopilots: ArduPlane SITL and PX4 SITL (SIH airplane) from
 ``../shared/``, never skipped: a missing binary fails with where to get one.
 
-Per autopilot, one 400 s mission (one target at 500 m, ratio 1:5) checked against the flight
+Per autopilot, one 400 s mission (the product's default: lookahead at 1:400, one target at
+500 m) checked against the flight
 envelope and against the bundled vehicle on the same seed, and one mission that breaks on
 purpose: the pilot switches to LOITER and back, the daemon is killed (the autopilot's own
 failsafe flies) and a new one takes back control, the autopilot is frozen (SIGSTOP) and the
@@ -48,7 +49,8 @@ def _path(vehicle: str) -> Path:
 
 
 def _mission(vehicle: str):
-    """The mission: one target at 500 m, ratio 1:5, 400 s; for the SIH airplane, whose
+    """The mission: the product's default (lookahead at 1:400, one target at 500 m, 400 s); for
+    the SIH airplane, whose
     10-13 m/s a 10 m/s target outruns, targets at 5 m/s."""
     cfg = default_config()
     return cfg if vehicle != "px4" else with_overrides(cfg, {"scenario.target_speed_m_s": 5.0})

@@ -413,6 +413,8 @@ def test_the_default_is_lookahead_at_1_400_and_the_paper_one_switch_away():
     assert "planner.lambda2: must be one of default or a number, got 'auto'" in \
         _error({"planner": {"lambda2": "auto"}})
     assert "planner.lambda2: must be >= 0.0, got -1.0" in _error({"planner": {"lambda2": -1}})
+    assert "planner.lambda2: must be one of default or a number, got None" in \
+        _error({"planner": {"lambda2": None}})
 
 
 def test_a_new_mode_takes_its_own_ratio_only_where_the_ratio_was_the_old_modes():
@@ -447,3 +449,5 @@ def test_a_documents_own_keys_stay_and_its_missing_ones_take_the_resulting_defau
     assert resolve_config(None, ["mode=paper"]).mode == "paper"
     with pytest.raises(ConfigError, match=r"^planner: must be a mapping of keys, got 5$"):
         document_with_overrides({"planner": 5}, {"planner.lambda2": 1})
+    assert document_with_overrides({"planner": None}, {"planner.lambda2": 1}).planner.lambda2 \
+        == 1.0                                               # a section left empty in YAML

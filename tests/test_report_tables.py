@@ -267,7 +267,7 @@ def test_lookahead_against_the_baselines_and_the_clairvoyant(tmp_path):
         assert r[3].startswith("none (baseline 11.0")
     robust = rows("Robust NBO ratios at least as good")
     assert [r[2] for r in robust] == ["1:0, 1:20"] * 3 + ["1:0"] * 3
-    share = rows("Every target seen through the last 100 s")
+    share = rows("Every target seen at least once in the last 100 s")
     assert [(r[1], r[2], r[3], r[4], r[5][:4], r[6][:4], r[7]) for r in share] == [
         (a, "lookahead", "1:400", "5 / 5", "60.0", "40.0", "67 %")
         for a in ("200 m", "500 m", "1000 m")]

@@ -1,22 +1,25 @@
 """SITL over MAVLink and the in-process ``run_mission`` agree (issue 4), over 10 seeds.
 
-Same configuration (one target at 500 m, ratio 1:5, 400 s), same physics step (the sim's
-0.02 s), same camera rate and the same seeds: mean energy within 1 % and mean observed percent
-within 5 points. They differ only by the float32 wire and message timing (a plan reaches the
-vehicle some ticks after the instant it answers), which the planner amplifies run by run, so
-the comparison is of means. At 20x: at 40x the 0.5 s deadline is 12.5 ms of wall time, and on
-this shared machine, running at half its usual speed, the energy came out 1.05 % off (CI runs
-it since session 6). Slow (about 5 minutes): ``pytest -m slow tests/test_sitl_agreement.py``.
+Same configuration (robust at ratio 1:5, one target at 500 m, 400 s: ``measured_mission``,
+where the bounds were measured; a lookahead plan at 20x would be late), same physics step
+(the sim's 0.02 s), same camera rate and the same seeds: mean energy within 1 % and mean
+observed percent within 5 points. They differ only by the float32 wire and message timing (a
+plan reaches the vehicle some ticks after the instant it answers), which the planner
+amplifies run by run, so the comparison is of means. At 20x: at 40x the 0.5 s deadline is
+12.5 ms of wall time, and on this shared machine, running at half its usual speed, the
+energy came out 1.05 % off (CI runs it since session 6). Slow (about 5 minutes): ``pytest -m
+slow tests/test_sitl_agreement.py``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from sitl_support import measured_mission
 
 from guidance.config import with_overrides
 from guidance.mission import run_mission
-from guidance.sitl import default_config, fly
+from guidance.sitl import fly
 
 pytestmark = [pytest.mark.scenario, pytest.mark.slow]
 
@@ -25,7 +28,7 @@ SPEEDUP = 20.0
 
 
 def test_sitl_agrees_with_run_mission_over_ten_seeds(tmp_path):
-    cfg = default_config()
+    cfg = measured_mission()
     ref_cfg = with_overrides(cfg, {"sim.physics_dt_s": 0.02})
     rows = []
     for seed in SEEDS:

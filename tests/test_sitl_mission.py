@@ -4,14 +4,15 @@ The two-target mission and the commands are processes over loopback UDP, bounded
 time (``scenario.duration_s``) and by ``fly``'s wall-clock backstop (``SitlTimeout``); the
 one-target mission runs the same sim server and daemon in this process on a loopback net and a
 fake clock (``tests/loopback_sitl.py``), the same run on any machine. Expected figures, stated
-here and checked below (seeds fixed): one target, 120 s, ratio 1:5: every target seen, mean
-error under 20 m, seen in at least 40 % of frames, energy within 6 % of ``run_mission`` with
-the same seed, physics step (0.02 s) and camera rate, and the energy spent turning (above
-straight-and-level flight at the speeds flown, 8-12 % of the whole) within 10 %; two targets:
-both seen, mean error under 40 m, each in at least 15 % of frames, energy within 6 %, turning
-within 25 %. (One SITL run differs from ``run_mission`` and from another SITL run of the same
-seed by message timing, and the planner amplifies tiny differences; tests/test_sitl_agreement.py
-compares means over seeds.)
+here and checked below (seeds fixed), on the product's default (lookahead at 1:400): one
+target, 120 s: every target seen, mean error under 20 m, seen in at least 40 % of frames,
+energy within 6 % of ``run_mission`` with the same seed, physics step (0.02 s) and camera
+rate, and the energy spent turning (above straight-and-level flight at the speeds flown, 4-6
+% of the whole) within 1 % of the whole; two targets: both seen, mean error under 40 m, each
+in at least 15 % of frames, energy within 6 %, turning within 2.5 % of the whole. (One SITL
+run differs from ``run_mission`` and from another SITL run of the same seed by message
+timing, and the planner amplifies tiny differences; tests/test_sitl_agreement.py compares
+means over seeds.)
 """
 
 from __future__ import annotations

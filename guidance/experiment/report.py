@@ -166,9 +166,10 @@ def check_baselines(entries: list[Entry], mode: str = "robust") -> str:
 
 
 def check_clairvoyant_share(entries: list[Entry]) -> str:
-    """Two or more targets, per altitude: the runs in which every target was seen through the
-    last 100 s, for the clairvoyant (NBO on the true targets) and for each NBO cell of the same
-    mode and ratio, and that figure as a share of the clairvoyant's."""
+    """Two or more targets, per altitude: the runs in which every target was seen at least once
+    in the last 100 s (no ``lost_at_end``), for the clairvoyant (NBO on the true targets) and
+    for each NBO cell of the same mode and ratio, and that figure as a share of the
+    clairvoyant's."""
     clair = [e for e in entries if e.planner == "clairvoyant" and e.n_targets >= 2]
     if not clair:
         return ""
@@ -176,8 +177,8 @@ def check_clairvoyant_share(entries: list[Entry]) -> str:
     def kept(e: Entry) -> tuple[float, float, float]:
         return prop_ci(sum(not r["lost_at_end"] for r in e.rows), len(e.rows))
 
-    lines = ["Every target seen through the last 100 s, against the clairvoyant of the same "
-             "mode and ratio (share = ours / the clairvoyant's)", "",
+    lines = ["Every target seen at least once in the last 100 s, against the clairvoyant of the "
+             "same mode and ratio (share = ours / the clairvoyant's)", "",
              "| Targets | Altitude | Mode | Ratio | Runs | Clairvoyant (%) [95% CI] | NBO (%) "
              "[95% CI] | Share |", "|---|---|---|---|---:|---:|---:|---:|"]
     for c in sorted(clair, key=lambda e: (e.n_targets, e.altitude_m, e.mode, e.ratio_value)):
