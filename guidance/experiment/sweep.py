@@ -17,6 +17,12 @@ A sweep file is YAML with these keys (every one but ``base`` optional, at least 
     extra:                         # explicit configurations: dotted overrides of ``base``
       - {planner.kind: slsqp, scenario.altitude_m: 500}
 
+Each configuration is the ``base`` document with its dotted values written in, then built
+(``guidance.config.document_with_overrides``): a key the base gives stays unless the
+configuration sets it, and one neither gives takes its default in the configuration that
+results (``planner.lambda2``: the mode's ratio, so ``mode: [robust, lookahead]`` flies 1:0 and
+1:400).
+
 The configurations are, in order: for each grid (or once, with no grids) the product of
 ``axes`` and the grid's axes, the file's order with the last axis varying fastest; then each
 ``extra`` entry. Checked strictly: an unknown key, an empty list, a key in both ``axes`` and a
