@@ -20,10 +20,8 @@ import bridge  # imports nothing else: an entry point sets MAVLINK20 first
 from guidance.config import (
     MAX_DURATION_S,
     Config,
-    config_from_dict,
     document_with_overrides,
     load_config,
-    read_yaml,
 )
 
 EXIT_BAD_INPUT = 2                 # every command's exit code for input it refuses
@@ -102,11 +100,9 @@ def configuration(args: argparse.Namespace, flag_keys: dict[str, str] | None = N
     """A program's configuration: ``--config FILE`` (or the defaults), then each flag of
     ``flag_keys`` (argument name -> dotted key, ``{"plan_deadline": "daemon.plan_deadline_s"}``)
     that was given, checked like the file's own values."""
-    cfg = load_config(args.config) if args.config else config_from_dict({})
     given = {key: getattr(args, name) for name, key in (flag_keys or {}).items()
              if getattr(args, name) is not None}
-    return document_with_overrides(read_yaml(args.config) if args.config else {}, given) \
-        if given else cfg
+    return load_config(args.config, given) if args.config else document_with_overrides({}, given)
 
 
 def log_to_stderr(quiet: bool) -> None:

@@ -29,11 +29,9 @@ from guidance.argtypes import EXIT_BAD_INPUT, OneLineParser, UsageError, json_sa
 from guidance.config import (
     Config,
     ConfigError,
-    config_from_dict,
     config_key,
     document_with_overrides,
     load_config,
-    read_yaml,
 )
 
 # The commands' own modules (mission, bench, daemon_cli, experiment.cli, mapview) and matplotlib
@@ -76,10 +74,8 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 def resolve_config(path: str | None, sets: list[str]) -> Config:
     """The configuration of a run: defaults, then ``--config FILE``, then ``--set`` items."""
-    cfg = load_config(path) if path else config_from_dict({})     # the file's errors first
     overrides = parse_overrides(sets or [])
-    return document_with_overrides(read_yaml(path) if path else {}, overrides) if overrides \
-        else cfg
+    return load_config(path, overrides) if path else document_with_overrides({}, overrides)
 
 
 # --------------------------------------------------------------------------- the parser

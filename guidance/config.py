@@ -374,14 +374,17 @@ def config_from_dict(data: dict | None) -> Config:
     return _build(Config, data, "")
 
 
-def load_config(path: str | Path) -> Config:
-    """Read and check a YAML configuration file; every error starts with the file's path
-    (``bad.yaml: scenario.altitude_m: must be > 0.0, got -5.0``)."""
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Config:
+    """Read and check a YAML configuration file; every error of the file's own starts with its
+    path (``bad.yaml: scenario.altitude_m: must be > 0.0, got -5.0``). ``overrides`` (dotted
+    keys) are then written into the file's document (``document_with_overrides``), the file
+    read once."""
     doc = read_yaml(path)                                # its errors name the file already
     try:
-        return config_from_dict(doc)
+        cfg = config_from_dict(doc)
     except ConfigError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+    return document_with_overrides(doc, overrides) if overrides else cfg
 
 
 # --------------------------------------------------------------------------- dotted keys
@@ -419,13 +422,7 @@ def with_overrides(cfg: Config, overrides: dict[str, Any]) -> Config:
     if ("mode",) in keys and ("planner", "lambda2") not in keys and \
             cfg.planner.lambda2 == DEFAULT_LAMBDA2[cfg.mode]:
         data["planner"]["lambda2"] = "default"        # a ratio at its mode's default follows
-    for dotted, value in overrides.items():
-        *sections, leaf = config_key(dotted)
-        node = data
-        for section in sections:
-            node = node[section]
-        node[leaf] = value
-    return config_from_dict(data)
+    return document_with_overrides(data, overrides)
 
 
 def document_with_overrides(doc: dict | None, overrides: dict[str, Any]) -> Config:
