@@ -53,7 +53,8 @@ def test_the_tails_law_is_the_lead_pursuit_baselines(wind):
         want = law.toward(n, e, v, hd, aim_n, aim_e)
         want = (min(model.max_accel, max(-model.max_accel, want[0])),
                 min(model.max_bank, max(-model.max_bank, want[1])))
-        got = K.pursuit_control(n, e, v, hd, aim_n, aim_e, wind[0], wind[1], dt, model.prm)
+        got = K.pursuit_control(n, e, v, math.cos(hd), math.sin(hd), aim_n, aim_e, wind[0],
+                                wind[1], dt, model.prm)
         assert got == pytest.approx(want, abs=1e-9)
 
 
@@ -99,7 +100,8 @@ def _tail_cost_python(model, belief, controls):
     for j in range(model.tail_steps):
         ia = min(j + 2, model.tail_steps)
         aim = mean[:2] + (t_end + ia * tdt) * mean[2:]
-        a, b = K.pursuit_control(n, e, v, hd, aim[0], aim[1], wn, we, tdt, prm)
+        a, b = K.pursuit_control(n, e, v, math.cos(hd), math.sin(hd), aim[0], aim[1], wn, we,
+                                tdt, prm)
         power += fuel.power_w(v, b)
         n, e, v, hd = uav_step(n, e, v, hd, a, b, tdt, prm[K.I_MIN_V], prm[K.I_MAX_V], wn, we)
         p = update(p, t_end + (j + 1) * tdt, n, e, b, hd)

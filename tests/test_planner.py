@@ -127,3 +127,34 @@ def test_population_larger_than_the_seeds_is_filled_and_still_deterministic():
     assert np.array_equal(a.controls, b.controls)
     assert a.n_evals >= 160                                  # the whole population was scored
     assert a.cost <= _brute_force(model, belief) * (1 + 1e-9)
+
+
+def test_the_distinct_best_rows_are_np_uniques_sorted_by_cost():
+    """``_distinct_best`` against its definition: np.unique's distinct rows, sorted by cost
+    (stably, so ties among distinct rows fall in np.unique's lexicographic order)."""
+    from guidance.planner.nbo import _distinct_best
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        x = rng.choice([-1.0, -0.5, 0.0, 0.5, 1.0], size=(rng.integers(2, 40), 3, 2))
+        x[rng.integers(0, len(x), 5)] = x[rng.integers(0, len(x), 5)]     # duplicates
+        f = rng.choice([1.0, 2.0, 3.0], size=len(x))                          # cost ties
+        f = np.array([f[np.flatnonzero((x == row).all(axis=(1, 2)))[0]] for row in x])
+        k = int(rng.integers(1, len(x) + 1))
+        _, first = np.unique(x.reshape(len(x), -1), axis=0, return_index=True)
+        want = first[np.argsort(f[first], kind="stable")[:k]]
+        got_x, got_f = _distinct_best(x, f, k)
+        assert np.array_equal(got_x, x[want]) and np.array_equal(got_f, f[want])
+
+
+def test_the_step_with_the_headings_cosine_and_sine_is_the_step():
+    from guidance.models.kinematics import uav_step, uav_step_cs
+
+    rng = np.random.default_rng(2)
+    for _ in range(100):
+        n, e, hd, a, b = rng.uniform(-500, 500), rng.uniform(-500, 500), rng.uniform(-9, 9), \
+            rng.uniform(-2, 2), rng.uniform(-0.6, 0.6)
+        v, wn, we, k = rng.uniform(15, 26), rng.uniform(-8, 8), rng.uniform(-8, 8), \
+            rng.uniform(0.8, 1.2)
+        assert uav_step_cs(n, e, v, hd, math.cos(hd), math.sin(hd), a, b, 2.0, 16.0, 25.0,
+                           wn, we, k) == uav_step(n, e, v, hd, a, b, 2.0, 16.0, 25.0, wn, we, k)

@@ -28,8 +28,19 @@ def uav_step(north_m, east_m, speed_m_s, heading_rad, accel_m_s2, bank_rad, dt_s
     exactly (``1.0 * g == g``), so the paper's numbers stay bit for bit.
     Returns ``(north_m, east_m, speed_m_s, heading_rad)`` after ``dt_s``.
     """
-    n1 = north_m + speed_m_s * dt_s * math.cos(heading_rad) + wind_n_m_s * dt_s  # p += V T cos
-    e1 = east_m + speed_m_s * dt_s * math.sin(heading_rad) + wind_e_m_s * dt_s   # q += V T sin
+    return uav_step_cs(north_m, east_m, speed_m_s, heading_rad, math.cos(heading_rad),
+                       math.sin(heading_rad), accel_m_s2, bank_rad, dt_s, min_speed_m_s,
+                       max_speed_m_s, wind_n_m_s, wind_e_m_s, turn_factor)
+
+
+@njit(cache=True, fastmath=False)
+def uav_step_cs(north_m, east_m, speed_m_s, heading_rad, cos_heading, sin_heading, accel_m_s2,
+                bank_rad, dt_s, min_speed_m_s, max_speed_m_s, wind_n_m_s, wind_e_m_s,
+                turn_factor):
+    """``uav_step`` with the heading's cosine and sine given (the planner's cost kernel has
+    them from the look at the step's start, so each step takes two fewer of them)."""
+    n1 = north_m + speed_m_s * dt_s * cos_heading + wind_n_m_s * dt_s      # p += V T cos
+    e1 = east_m + speed_m_s * dt_s * sin_heading + wind_e_m_s * dt_s       # q += V T sin
     h1 = heading_rad + turn_factor * GRAVITY_M_S2 * dt_s * math.tan(bank_rad) / speed_m_s
     v1 = speed_m_s + accel_m_s2 * dt_s                        # V += a T, clipped
     if v1 < min_speed_m_s:

@@ -50,7 +50,7 @@ from numba import njit
 
 from guidance.models.camera import in_fov_cs
 from guidance.models.fuel import power_w
-from guidance.models.kinematics import GRAVITY_M_S2, uav_step
+from guidance.models.kinematics import GRAVITY_M_S2, uav_step_cs
 from guidance.models.measurement import measurement_cov
 
 # indices into the packed scalar parameter vector ``prm`` of ``batch_cost``
@@ -61,7 +61,8 @@ I_TURN = 15                         # k of theta' = theta + k g dt tan(phi) / V 
 # lookahead mode's tail (0 steps: none, paper and robust): steps, their length, and the base
 # law that flies it (lead pursuit: capture radius, far distance, accel and bank limits)
 I_TAIL_N, I_TAIL_DT, I_CAPTURE_M, I_FAR_M, I_MAX_ACCEL, I_MAX_BANK = 16, 17, 18, 19, 20, 21
-N_PRM = 22
+I_TAN_MAX_BANK = 22
+N_PRM = 23
 
 
 def pvis_unit_points(n_rings: int, per_ring: int) -> np.ndarray:
@@ -90,31 +91,46 @@ def pvis_gaussian(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, roll_ra
     ``unit_pts`` (m, 2) from ``pvis_unit_points``; ``n_outer`` points of its first ring bound
     the rest; ``reach_m`` bounds the horizontal distance of any visible ground point.
     """
-    return pvis_gaussian_cs(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m,
-                            math.cos(roll_rad), math.sin(roll_rad), math.cos(yaw_rad),
-                            math.sin(yaw_rad), tan_w, tan_h, unit_pts, n_outer, reach_m)
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    c_lo, c_hi = cross_bounds(alt_m, cr, sr, tan_w)
+    return pvis_gaussian_cs(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, cr, sr,
+                            math.cos(yaw_rad), math.sin(yaw_rad), tan_w, tan_h, unit_pts,
+                            n_outer, reach_m, c_lo, c_hi, outer_radius(unit_pts))
+
+
+@njit(cache=True)
+def outer_radius(unit_pts):
+    """The radius of ``pvis_unit_points``' outermost ring (its first point's)."""
+    return math.sqrt(unit_pts[0, 0] ** 2 + unit_pts[0, 1] ** 2)
+
+
+@njit(cache=True)
+def cross_bounds(alt_m, cr, sr, tan_w):
+    """The footprint's cross-track bounds at roll (cosine, sine) cr, sr, pitch 0, in the
+    heading frame: ``[h tan(-a_w - phi), h tan(a_w - phi)]``."""
+    tr = sr / cr
+    return (alt_m * (-tan_w - tr) / (1.0 - tan_w * tr),
+            alt_m * (tan_w - tr) / (1.0 + tan_w * tr))
 
 
 @njit(cache=True)
 def pvis_gaussian_cs(mean_n, mean_e, c_nn, c_ne, c_ee, uav_n, uav_e, alt_m, cr, sr, cy, sy,
-                     tan_w, tan_h, unit_pts, n_outer, reach_m):
-    """``pvis_gaussian`` with the roll's and yaw's cosines and sines given."""
+                     tan_w, tan_h, unit_pts, n_outer, reach_m, c_lo, c_hi, r_out):
+    """``pvis_gaussian`` with the roll's and yaw's cosines and sines given, and what depends
+    on them and the points alone: the footprint's ``cross_bounds`` and the points'
+    ``outer_radius`` (the cost kernel takes them once per step, not once per target)."""
     l11 = math.sqrt(max(c_nn, 1e-12))                # C = L L', L lower triangular
     l21 = c_ne / l11
     l22 = math.sqrt(max(c_ee - l21 * l21, 1e-12))
-    r_out = math.sqrt(unit_pts[0, 0] ** 2 + unit_pts[0, 1] ** 2)
     spread = r_out * math.sqrt(c_nn + c_ee)          # >= radius of the point cloud
     dn, de = mean_n - uav_n, mean_e - uav_e
     if math.sqrt(dn * dn + de * de) > reach_m + spread:
         return 0.0
     # Exact bounds of the footprint at this roll (pitch 0), in the heading frame: a trapezoid
-    # cross in [h tan(-a_w - phi), h tan(a_w - phi)], |along| <= tan_h (h cos phi - cross sin phi).
+    # cross in [c_lo, c_hi], |along| <= tan_h (h cos phi - cross sin phi).
     # A cloud of radius `spread` wholly inside (outside) it has p_vis 1 (0): skip the points.
     along = cy * dn + sy * de
     cross = -sy * dn + cy * de
-    tr = sr / cr
-    c_lo = alt_m * (-tan_w - tr) / (1.0 - tan_w * tr)     # h tan(-a_w - phi)
-    c_hi = alt_m * (tan_w - tr) / (1.0 + tan_w * tr)      # h tan(a_w - phi)
     z_mid = alt_m * cr - sr * cross                       # camera depth of the mean
     z_pad = abs(sr) * spread
     a_abs = abs(along)
@@ -176,6 +192,7 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
     lam1, lam2, gamma = prm[I_LAMBDA1], prm[I_LAMBDA2], prm[I_GAMMA]
     tail_n, tail_dt = int(prm[I_TAIL_N]), prm[I_TAIL_DT]
     n_rec = traj_out.shape[0]
+    r_out = outer_radius(unit_pts)
     p = np.empty((n_t, 4, 4))
     pm = np.empty((4, 4))
     seen = np.empty(n_t, dtype=np.bool_)
@@ -184,6 +201,7 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
     seen_h = np.empty(n_t, dtype=np.bool_)
     for c in range(n):
         un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
+        ch, sh = math.cos(uh), math.sin(uh)  # the heading's, carried from look to next step
         if c < n_rec:
             traj_out[c, 0, 0], traj_out[c, 0, 1] = un, ue
             traj_out[c, 0, 2], traj_out[c, 0, 3] = uv, uh
@@ -206,19 +224,21 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
             else:                          # the tail: the base law flies on (cost-to-go)
                 step, q = tail_dt, q_tail
                 j = k - horizon
-                q_idx = _aim_row(p, weights, owner, unfound, spread[k])
+                q_idx = aim_row(p, weights, owner, unfound, spread[k])
                 ia = horizon + min(j + 2, tail_n)
-                accel, bank = pursuit_control(un, ue, uv, uh, nominal_pos[ia, q_idx, 0],
+                accel, bank = pursuit_control(un, ue, uv, ch, sh, nominal_pos[ia, q_idx, 0],
                                               nominal_pos[ia, q_idx, 1], wind_ne[0],
                                               wind_ne[1], tail_dt, prm)
                 tail_power += power_w(uv, abs(bank), fuel_v, fuel_level, fuel_banked,
                                       prm[I_BANKED_RAD])
-            un, ue, uv, uh = uav_step(un, ue, uv, uh, accel, bank, step, prm[I_MIN_V],
-                                      prm[I_MAX_V], wind_ne[0], wind_ne[1], prm[I_TURN])
+            un, ue, uv, uh = uav_step_cs(un, ue, uv, uh, ch, sh, accel, bank, step,
+                                         prm[I_MIN_V], prm[I_MAX_V], wind_ne[0], wind_ne[1],
+                                         prm[I_TURN])
             if c < n_rec and k < horizon:
                 traj_out[c, k + 1, 0], traj_out[c, k + 1, 1] = un, ue
                 traj_out[c, k + 1, 2], traj_out[c, k + 1, 3] = uv, uh
             cb, sb = math.cos(bank), math.sin(bank)          # the camera's attitude at k + 1
+            c_lo, c_hi = cross_bounds(alt, cb, sb, tan_w)
             ch, sh = math.cos(uh), math.sin(uh)
             for t in range(n_t):
                 # the look at k + 1, written out here rather than called: a compiled call per
@@ -236,13 +256,15 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
                         pm[a, b] += q[a, b]
                 mn, me = nominal_pos[k + 1, t, 0], nominal_pos[k + 1, t, 1]
                 dn, de = mn - un, me - ue
-                vis = in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0, ch, sh, tan_w, tan_h)
+                # seen: the WTP's, the horizon's only (and, in paper mode, the update's)
+                vis = (k < horizon or not robust) and in_fov_cs(dn, de, alt, cb, sb, 1.0, 0.0,
+                                                                ch, sh, tan_w, tan_h)
                 if vis:
                     seen[t] = True
                 if robust:                 # the expected detection, p_vis (paper: 0 or 1)
                     w = pvis_gaussian_cs(mn, me, pm[0, 0], pm[0, 1], pm[1, 1], un, ue, alt,
                                          cb, sb, ch, sh, tan_w, tan_h, unit_pts, n_outer,
-                                         reach_m)
+                                         reach_m, c_lo, c_hi, r_out)
                 else:
                     w = 1.0 if vis else 0.0
                 if w > 0.0:
@@ -313,7 +335,7 @@ def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, sprea
 
 
 @njit(cache=True)
-def _aim_row(p, weights, owner, unfound, spread):
+def aim_row(p, weights, owner, unfound, spread):
     """The tail's aim: the most uncertain track (a ring's trace the mixture's: its rows'
     weighted traces and their unfound spread), and of a ring its row most worth finding."""
     n_t = p.shape[0]
@@ -346,13 +368,15 @@ def _mdo(dn, de, ch, sh, half_along, half_cross):
 
 
 @njit(cache=True)
-def pursuit_control(un, ue, uv, uh, aim_n, aim_e, wind_n, wind_e, dt, prm):
+def pursuit_control(un, ue, uv, ch, sh, aim_n, aim_e, wind_n, wind_e, dt, prm):
     """The lead-pursuit law of ``guidance.planner.baselines`` (the lookahead tail's base law):
     (accel, bank) that point the next step's ground track from the end of this step at the
     aim; wings level within the capture radius; the minimum speed, the maximum when the aim
-    is farther than the far distance; the deadbeat bank, clipped."""
-    n1 = un + uv * dt * math.cos(uh) + wind_n * dt
-    e1 = ue + uv * dt * math.sin(uh) + wind_e * dt
+    is farther than the far distance; the deadbeat bank, clipped. ``ch, sh`` are the
+    heading's cosine and sine; the turn is the angle from the heading to the wanted air
+    velocity (one arctangent, no wrap), and a bank past the limit takes no arctangent."""
+    n1 = un + uv * dt * ch + wind_n * dt
+    e1 = ue + uv * dt * sh + wind_e * dt
     gn, ge = aim_n - n1, aim_e - e1
     dist = math.sqrt(gn * gn + ge * ge)
     want = prm[I_MAX_V] if dist > prm[I_FAR_M] else prm[I_MIN_V]
@@ -363,9 +387,11 @@ def pursuit_control(un, ue, uv, uh, aim_n, aim_e, wind_n, wind_e, dt, prm):
     gn, ge = gn / dist, ge / dist
     gu = -(gn * wind_n + ge * wind_e)                   # u = -w: the aim taken as still
     s = -gu + math.sqrt(max(0.0, gu * gu - (wind_n * wind_n + wind_e * wind_e) + uv * uv))
-    desired = math.atan2(-wind_e + s * ge, -wind_n + s * gn)
-    turn = (desired - uh + math.pi) % (2.0 * math.pi) - math.pi      # wrapped to [-pi, pi)
-    rate = turn / dt
-    bank = math.atan(uv * rate / (prm[I_TURN] * GRAVITY_M_S2))
-    max_b = prm[I_MAX_BANK]
-    return accel, min(max_b, max(-max_b, bank))
+    an, ae = -wind_n + s * gn, -wind_e + s * ge         # the air velocity wanted
+    turn = math.atan2(ch * ae - sh * an, ch * an + sh * ae)          # in [-pi, pi]
+    tan_bank = uv * (turn / dt) / (prm[I_TURN] * GRAVITY_M_S2)
+    if tan_bank >= prm[I_TAN_MAX_BANK]:
+        return accel, prm[I_MAX_BANK]
+    if tan_bank <= -prm[I_TAN_MAX_BANK]:
+        return accel, -prm[I_MAX_BANK]
+    return accel, math.atan(tan_bank)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from guidance.models.kinematics import GRAVITY_M_S2, uav_step
+from guidance.models.kinematics import GRAVITY_M_S2, uav_step, uav_step_cs
 from guidance.planner import cost as K
 from guidance.planner.problem import Belief, CostModel, Problem
 from guidance.planner.result import PlanResult
@@ -245,28 +245,45 @@ def _base_law(problem: Problem, model: CostModel) -> np.ndarray:
     """Controls (H, 2) of the lookahead tail's base law (``cost.pursuit_control``) flown over
     the horizon: with it among the seeds, a plan costs at most what the law alone would (the
     cost improvement of a rollout)."""
-    n, e, v, hd = (float(x) for x in problem.belief.uav)
-    wind_n, wind_e = (float(w) for w in problem.belief.wind_ne_m_s)
-    prm, dt, h = model.prm, model.step_s, model.horizon
-    covs = problem.cov0.copy()
+    b = problem.belief
+    return _base_law_kernel(b.uav, b.wind_ne_m_s, problem.nominal_pos, problem.cov0,
+                            b.track_weights, b.track_owner, model.q_mat, model.prm,
+                            model.horizon)
+
+
+@njit(cache=True)
+def _base_law_kernel(uav0, wind_ne, nominal_pos, cov0, weights, owner, q_mat, prm, horizon):
+    """``_base_law``, compiled: at each step the aim is the tail's (``cost.aim_row``, the
+    traces grown as if unseen), two steps ahead."""
+    un, ue, uv, uh = uav0[0], uav0[1], uav0[2], uav0[3]
+    dt = prm[K.I_STEP_S]
     f = np.eye(4)
     f[0, 2] = f[1, 3] = dt
-    seq = np.empty((h, 2))
-    for k in range(h):
-        value = problem.belief.track_weights * np.trace(covs, axis1=1, axis2=2)
-        owner = problem.belief.track_owner
-        track = max(np.unique(owner), key=lambda o: value[owner == o].sum())   # as the tail's
-        worst = int(np.flatnonzero(owner == track)[np.argmax(value[owner == track])])
-        aim = problem.nominal_pos[min(k + 2, h), worst]
-        seq[k] = K.pursuit_control(n, e, v, hd, aim[0], aim[1], wind_n, wind_e, dt, prm)
-        n, e, v, hd = uav_step(n, e, v, hd, seq[k, 0], seq[k, 1], dt, prm[K.I_MIN_V],
-                               prm[K.I_MAX_V], wind_n, wind_e, prm[K.I_TURN])
-        covs = f @ covs @ f.T + model.q_mat       # the aim by the trace as if unseen
+    covs = cov0.copy()
+    no_spread = np.zeros(cov0.shape[0])
+    unfound = np.ones(cov0.shape[0])
+    seq = np.empty((horizon, 2))
+    for k in range(horizon):
+        worst = K.aim_row(covs, weights, owner, unfound, no_spread)
+        ia = min(k + 2, horizon)
+        ch, sh = math.cos(uh), math.sin(uh)
+        seq[k, 0], seq[k, 1] = K.pursuit_control(un, ue, uv, ch, sh, nominal_pos[ia, worst, 0],
+                                                 nominal_pos[ia, worst, 1], wind_ne[0],
+                                                 wind_ne[1], dt, prm)
+        un, ue, uv, uh = uav_step_cs(un, ue, uv, uh, ch, sh, seq[k, 0], seq[k, 1], dt,
+                                     prm[K.I_MIN_V], prm[K.I_MAX_V], wind_ne[0], wind_ne[1],
+                                     prm[K.I_TURN])
+        for t in range(covs.shape[0]):
+            covs[t] = f @ covs[t] @ f.T + q_mat
     return seq
 
 
 def _distinct_best(x: np.ndarray, f: np.ndarray, k: int):
-    """The k best rows of x (copies), pairwise distinct."""
-    _, first = np.unique(x.reshape(len(x), -1), axis=0, return_index=True)
-    keep = first[np.argsort(f[first], kind="stable")[:k]]
+    """The k best rows of x (copies), pairwise distinct: by cost, ties by the rows' values
+    in lexicographic order (as sorting ``np.unique``'s rows by cost, stably, would give)."""
+    rows = x.reshape(len(x), -1)
+    order = np.lexsort(tuple(rows[:, j] for j in range(rows.shape[1] - 1, -1, -1)) + (f,))
+    ranked = rows[order]
+    first = np.concatenate([[True], np.any(ranked[1:] != ranked[:-1], axis=1)])
+    keep = order[first][:k]
     return x[keep].copy(), f[keep].copy()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,6 +138,7 @@ class CostModel:
             prm[K.I_CAPTURE_M] = half_along                  # as the lead-pursuit baseline's
             prm[K.I_FAR_M] = LAW_FAR_FOOTPRINTS * 2.0 * half_cross
             prm[K.I_MAX_ACCEL], prm[K.I_MAX_BANK] = cfg.uav.max_accel_m_s2, cfg.uav.max_bank_rad
+            prm[K.I_TAN_MAX_BANK] = math.tan(cfg.uav.max_bank_rad)
         return cls(
             horizon=pl.horizon_steps,
             step_s=pl.step_s,
