@@ -4,7 +4,9 @@ The setpoint stream runs on a grid of ``period_s`` (10 Hz) anchored at each plan
 
 - a new plan's first setpoint goes out at once, stamped with its instant, or with the vehicle
   time it is ready at if that is later (``after_plan``); the grid then resumes at the first
-  tick of the plan's grid after that moment;
+  tick of the plan's grid after that moment. If the last plan's setpoints went on past this
+  plan's instant (the daemon makes plans on a thread of its own), the first setpoint stands
+  for that next tick and the grid resumes one tick later: one setpoint a tick, still;
 - after that, the latest tick at or before now (``tick_due``): a late service sends one
   setpoint for the newest tick, never a burst of stale ones; a tick at or after the next
   plan's instant waits for that plan;
@@ -46,8 +48,10 @@ class CommandSchedule:
         """A plan for ``t_plan_s`` is ready at vehicle time ``now_s``: the tick its first
         setpoint goes out at; the grid goes on from the plan's instant."""
         first = max(t_plan_s, now_s)
-        self.next_s = t_plan_s + self.period_s * (math.floor((first - t_plan_s) / self.period_s)
-                                                  + 1.0)
+        ticks = math.floor((first - t_plan_s) / self.period_s) + 1.0
+        if self.last_s is not None and self.last_s >= t_plan_s - EPS_S:
+            ticks += 1.0            # the last plan's stream went on: this one takes a tick
+        self.next_s = t_plan_s + self.period_s * ticks
         return first
 
     def tick_due(self, now_s: float, next_plan_s: float) -> float | None:

@@ -55,6 +55,21 @@ class PlanStamp:
     warm_start: np.ndarray | None = None     # (H, 2), the previous plan advanced to t_s
 
 
+@dataclass(frozen=True)
+class PlanJob:
+    """A plan to make: the planner and what it is given (``GuidanceController.prepare_plan``).
+    ``run`` touches nothing but these, so it may run on another thread."""
+
+    t_s: float
+    planner: object               # the planner of this instant's frames, height and turn
+    belief: Belief
+    warm_start: np.ndarray | None
+    frames_per_step: int
+
+    def run(self) -> PlanResult:
+        return self.planner.plan(self.belief, self.warm_start)
+
+
 class GuidanceController:
     """Tracker + planner + the replanning schedule, on vehicle seconds."""
 
@@ -209,7 +224,17 @@ class GuidanceController:
         ``height_m`` (None: the configured altitude), the airframe's turn factor and the wind
         (2,) to drift in (None, or ``planner.wind_aware`` false: still air); warm-started from
         the previous plan advanced to now. ``loiter_ne_m`` (north, east): an orbit about that
-        point instead (the vector-field law; a lost target's ``loiter``)."""
+        point instead (the vector-field law; a lost target's ``loiter``).
+
+        The same as ``install_plan(job, job.run())`` of ``job = prepare_plan(...)``: the
+        daemon runs the job on a thread of its own between the two."""
+        job = self.prepare_plan(t_s, uav, height_m, turn_factor, wind_ne_m_s, loiter_ne_m)
+        return self.install_plan(job, job.run())
+
+    def prepare_plan(self, t_s: float, uav: np.ndarray, height_m: float | None = None,
+                     turn_factor: float = 1.0, wind_ne_m_s=None, loiter_ne_m=None) -> PlanJob:
+        """``make_plan``'s first half: the belief at ``t_s`` and the planner, as a job that
+        reads nothing of this controller's (the schedule moves on to the next instant)."""
         means, covs, weights, owner = self.tracker.planning_components(t_s)   # rings: parts
         kind = None
         if loiter_ne_m is not None:
@@ -224,10 +249,14 @@ class GuidanceController:
         wind = np.zeros(2) if wind_ne_m_s is None or not self.cfg.planner.wind_aware \
             else np.asarray(wind_ne_m_s, float)
         belief = Belief(np.asarray(uav, float), means, covs, wind, weights, owner)
-        result = self.planner_for(fps, height_m, turn_factor, kind).plan(belief, warm)
-        self.plan = PlanStamp(t_s, np.array(result.controls), fps, result, float(uav[2]),
-                              belief, warm)
         self.next_plan_s = t_s + self.replan_s
+        return PlanJob(t_s, self.planner_for(fps, height_m, turn_factor, kind), belief, warm,
+                       fps)
+
+    def install_plan(self, job: PlanJob, result: PlanResult) -> PlanStamp:
+        """``make_plan``'s second half: the job's result becomes the plan flown."""
+        self.plan = PlanStamp(job.t_s, np.array(result.controls), job.frames_per_step, result,
+                              float(job.belief.uav[2]), job.belief, job.warm_start)
         return self.plan
 
     def skip_to(self, now_s: float) -> int:

@@ -12,7 +12,12 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   ``frame_wait_s`` has passed), a plan from the vehicle's state at that instant
   (``guidance.vehicle_state``: its own frame, measured airspeed and height above home; a
   sample older than the instant predicted to it; wind: ``guidance.wind_estimate``) and the
-  tracks predicted to it; ``guidance.plan_ledger`` records it and how late it was;
+  tracks predicted to it; ``guidance.plan_ledger`` records it and how late it was. The plan
+  is made on a thread of its own (``DaemonSettings.plan_in_thread``; the compiled kernels let
+  go of the interpreter's lock) while the loop goes on receiving and streaming the last plan's
+  setpoints: a slow plan makes a late plan, never a gap in the setpoint stream that an
+  autopilot's offboard timeout would take for a lost companion. One plan at a time; a plan
+  begun before a reboot is dropped;
 - the freshness rule (``guidance.freshness``, limits ``daemon.*_max_age_s``): with no fresh
   position no plans and no commands, until the first plan made once one is fresh again;
 - SET_ATTITUDE_TARGET at 10 Hz of vehicle time on the plan's grid, and the speed and height
@@ -44,6 +49,7 @@ import json
 import logging
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +76,7 @@ log = logging.getLogger("guidance")
 STAMPED = ("ATTITUDE", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "SYSTEM_TIME")
 CAMERA = ("DETECTION_FRAME", "DETECTION")
 MAX_BATCH = 64               # messages handled between two services of the schedule
+PLAN_POLL_S = 0.002          # wall seconds the loop waits for a message while a plan is made
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
 FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
 
@@ -116,6 +123,10 @@ class Daemon:
         self.flight: list = []            # measured vs commanded, every FLIGHT_EVERY_S
         self.events: list = []
         self.desk = Desk(self)            # the ground station's side: map, ROI, lost rule
+        self._planning = ThreadPoolExecutor(1, thread_name_prefix="planner") \
+            if st.plan_in_thread else None
+        self._in_flight = None            # (future, job, uav, turn factor, wall at start, epoch)
+        self._epoch = 0                   # missions begun: a plan of an earlier one is dropped
 
     @property
     def plans(self) -> list[dict]:
@@ -124,6 +135,11 @@ class Daemon:
     # ---- the loop -----------------------------------------------------------------------
     def stop(self) -> None:
         self._stop = True
+
+    def close(self) -> None:
+        """Let the planning thread go (a plan under way is finished and dropped)."""
+        if self._planning is not None:
+            self._planning.shutdown(wait=False, cancel_futures=True)
 
     def release(self, prior) -> None:
         """The cue came: the mission starts from it at the next position."""
@@ -140,7 +156,7 @@ class Daemon:
     def run(self, until=None) -> None:
         """Loop until ``stop()`` (or ``until()`` returns True)."""
         while not self._stop and not (until is not None and until()):
-            self.step(self.wall() + 0.05)
+            self.step(self.wall() + (0.05 if self._in_flight is None else PLAN_POLL_S))
 
     def step(self, deadline_s: float) -> None:
         if self.camera_link is not None:
@@ -280,6 +296,7 @@ class Daemon:
         self._next_hb_v = t_s
         self._next_status_s = t_s + self.settings.status_every_s
         self._stream_since_s = None
+        self._epoch += 1
 
     def _event(self, t_s: float | None, what: str, **where) -> None:
         """A logged state change, with the UNIX time the tlog's records are stamped in."""
@@ -338,6 +355,7 @@ class Daemon:
                          "for %.2f s", now, skipped, self.ctl.next_plan_s)
             self._sample(now)
             if self._position_fresh(now):
+                self._collect_plan()
                 self._maybe_plan(now)
                 self._command(now)
             self._finish_latencies()
@@ -375,7 +393,8 @@ class Daemon:
     def _maybe_plan(self, now: float) -> None:
         ctl = self.ctl
         t_p = ctl.next_plan_s
-        if now < t_p - 1e-9 or not self._frame_wait_over(t_p, now):
+        if self._in_flight is not None or now < t_p - 1e-9 or \
+                not self._frame_wait_over(t_p, now):
             return
         sample = self.vehicle.sample_at(t_p)
         if sample is None:
@@ -391,11 +410,30 @@ class Daemon:
             self.counters.plans_without_frame += 1
         height = self.vehicle.height_m(t_p)
         w0 = self.wall()
-        plan = ctl.make_plan(t_p, uav, height_m=height if height is not None
-                             and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k,
-                             wind_ne_m_s=wind, loiter_ne_m=self.desk.loiter_ne_m)
+        job = ctl.prepare_plan(t_p, uav, height_m=height if height is not None
+                               and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k,
+                               wind_ne_m_s=wind, loiter_ne_m=self.desk.loiter_ne_m)
+        if self._planning is None:
+            self._install(job, job.run(), uav, k, w0)
+        else:
+            self._in_flight = (self._planning.submit(job.run), job, uav, k, w0, self._epoch)
+
+    def _collect_plan(self) -> None:
+        """The plan of the planning thread, once it is made (its errors raised here); one
+        begun before the mission (re)started is dropped."""
+        if self._in_flight is None or not self._in_flight[0].done():
+            return
+        future, job, uav, k, w0, epoch = self._in_flight
+        self._in_flight = None
+        result = future.result()
+        if epoch == self._epoch:
+            self._install(job, result, uav, k, w0)
+
+    def _install(self, job, result, uav, k: float, w0: float) -> None:
+        """The plan flown from now: its first setpoint at once, and its row in the ledger."""
+        plan = self.ctl.install_plan(job, result)
         w1 = self.wall()
-        self._send_command(self.schedule.after_plan(t_p, self.time.now(w1)))
+        self._send_command(self.schedule.after_plan(job.t_s, self.time.now(w1)))
         last = self.time.rate.last
         self.ledger.add(plan_row(plan, uav, k, w0, w1, None if last is None else last[0]),
                         None, w1)

@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vehicle seconds a plan may take after the instant it answers before "
                         "it counts as late (sets daemon.plan_deadline_s; default: the "
                         "configuration's, 0.5)")
+    p.add_argument("--plan-inline", action="store_true",
+                   help="make each plan on the loop itself, the setpoint stream waiting for "
+                        "it (default: on a thread of its own while the last plan's setpoints "
+                        "go on); for debugging")
     p.add_argument("--bank-slew", type=argtypes.nonnegative_number, default=0.0,
                    metavar="DEG_S", help="ramp bank reversals at this many degrees per second "
                    "of vehicle time (an autopilot's roll loop overshoots a step; default 0: "
@@ -112,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
                                   set_mode=not args.no_set_mode,
                                   bank_slew_deg_s=args.bank_slew,
                                   bank_lead_s=args.bank_lead,
-                                  status_every_s=args.status_every)
+                                  status_every_s=args.status_every,
+                                  plan_in_thread=not args.plan_inline)
         daemon = Daemon(None, cfg, prior, settings, hold=waiting)
         # warmed up before the links open: an autopilot's telemetry queued behind a slow
         # start (its serial port drains at its baud rate) would stay seconds late for good
@@ -157,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
                  s["frames"], s["tracker_restarts"])
         if args.record:
             daemon.write_record(args.record)
+        daemon.close()
         link.close()
         if camera is not None:
             camera.close()

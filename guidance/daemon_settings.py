@@ -20,6 +20,8 @@ class DaemonSettings:
     bank_slew_deg_s: float = 0.0          # > 0: the commanded bank moves at most this fast
     bank_lead_s: float = 0.0              # command the plan's bank this much early (vehicle s)
     status_every_s: float = 50.0          # vehicle seconds between status lines
+    plan_in_thread: bool = False          # plans on a thread of their own (the daemon's CLI:
+                                          # on); off, the loop waits for each (repeatable)
 
 
 @dataclass

@@ -80,6 +80,28 @@ def test_a_late_plan_goes_out_at_once_and_the_grid_resumes_on_its_instant():
     assert s.next_s == pytest.approx(12.1)
 
 
+def test_a_plan_made_while_the_last_ones_stream_went_on_takes_the_next_tick():
+    """On the daemon's planning thread the last plan streams past the new plan's instant (4.0);
+    the new plan's first setpoint at 4.234 stands for the tick 4.3: one setpoint a tick."""
+    s = CommandSchedule(PERIOD)
+    s.start(0.0)
+    s.sent(s.after_plan(0.0, 0.0), 0.0)
+    sent, now = [0.0], 0.0
+    while now < 4.234 - 1e-9:                  # the next plan's instant moved on to 8.0
+        now = min(now + 0.05, 4.234)
+        if (tau := s.tick_due(now, 8.0)) is not None:
+            s.ticked(tau)
+            s.sent(tau, 0.0)
+            sent.append(tau)
+    assert sent[-1] == pytest.approx(4.2)
+    assert s.after_plan(4.0, 4.234) == pytest.approx(4.234)
+    assert s.next_s == pytest.approx(4.4)
+    sent.append(4.234)
+    slots = np.floor(np.array(sent) / PERIOD + 1e-6)      # the tick each setpoint stands for
+    slots[-1] += 1                                         # 4.234 for 4.3
+    assert len(set(slots)) == len(slots) == 44
+
+
 def test_bank_slew_limits_the_change_per_second_and_only_when_asked():
     free = CommandSchedule(PERIOD)
     free.sent(0.0, math.radians(-30))

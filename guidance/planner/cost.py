@@ -160,7 +160,7 @@ def visible_reach_m(alt_m, max_bank_rad, tan_w, tan_h):
     return math.sqrt(cross * cross + (slant * tan_h) ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def batch_cost(controls, uav0, wind_ne, nominal_pos, cov0, weights, owner, spread, q_mat,
                q_tail, prm, fuel_v, fuel_level, fuel_banked, unit_pts, n_outer, reach_m, out_cost,
                traj_out, trace_out):

@@ -20,6 +20,8 @@ started in the wrong basin stays there. This optimiser does not follow gradients
 
 Deterministic: the evolution's random draws are made once, from ``planner.seed``, when the
 planner is built, so the same belief and warm start give the same plan, on any machine.
+The compiled loops let go of the interpreter's lock (``nogil``): the daemon plans on a thread
+of its own while its loop goes on streaming setpoints.
 """
 
 from __future__ import annotations
@@ -122,7 +124,7 @@ class NBOPlanner:
         return x, f
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_pos, cov0,
             weights, owner, spread, q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked,
             unit_pts, n_outer, reach_m):
@@ -171,7 +173,7 @@ def _evolve(pop, fpop, scale, r12, fmut, cross, stall, uav0, wind_ne, nominal_po
     return g
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _compass(x, f, dirs, scale, delta0, delta_min, max_iters, uav0, wind_ne, nominal_pos, cov0,
              weights, owner, spread, q_mat, q_tail, prm, fuel_v, fuel_level, fuel_banked,
              unit_pts, n_outer, reach_m):
@@ -251,7 +253,7 @@ def _base_law(problem: Problem, model: CostModel) -> np.ndarray:
                             model.horizon)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _base_law_kernel(uav0, wind_ne, nominal_pos, cov0, weights, owner, q_mat, prm, horizon):
     """``_base_law``, compiled: at each step the aim is the tail's (``cost.aim_row``, the
     traces grown as if unseen), two steps ahead."""
