@@ -49,8 +49,9 @@ import json
 import logging
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -79,6 +80,17 @@ MAX_BATCH = 64               # messages handled between two services of the sche
 PLAN_POLL_S = 0.002          # wall seconds the loop waits for a message while a plan is made
 MIN_PLAN_HEIGHT_M = 10.0     # a measured height below this is not a camera height
 FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight samples
+
+
+class PlanUnderWay(NamedTuple):
+    """A plan on the planning thread: what ``Daemon._install`` needs once it is made."""
+
+    future: Future
+    job: object                  # guidance.controller.PlanJob
+    uav: np.ndarray
+    turn_factor: float
+    started_wall_s: float
+    epoch: int                   # the mission it was begun in
 
 
 class Daemon:
@@ -125,7 +137,7 @@ class Daemon:
         self.desk = Desk(self)            # the ground station's side: map, ROI, lost rule
         self._planning = ThreadPoolExecutor(1, thread_name_prefix="planner") \
             if st.plan_in_thread else None
-        self._in_flight = None            # (future, job, uav, turn factor, wall at start, epoch)
+        self._in_flight: PlanUnderWay | None = None
         self._epoch = 0                   # missions begun: a plan of an earlier one is dropped
 
     @property
@@ -156,7 +168,8 @@ class Daemon:
     def run(self, until=None) -> None:
         """Loop until ``stop()`` (or ``until()`` returns True)."""
         while not self._stop and not (until is not None and until()):
-            self.step(self.wall() + (0.05 if self._in_flight is None else PLAN_POLL_S))
+            making = self._in_flight is not None and not self._in_flight.future.done()
+            self.step(self.wall() + (PLAN_POLL_S if making else 0.05))
 
     def step(self, deadline_s: float) -> None:
         if self.camera_link is not None:
@@ -416,18 +429,19 @@ class Daemon:
         if self._planning is None:
             self._install(job, job.run(), uav, k, w0)
         else:
-            self._in_flight = (self._planning.submit(job.run), job, uav, k, w0, self._epoch)
+            self._in_flight = PlanUnderWay(self._planning.submit(job.run), job, uav, k, w0,
+                                           self._epoch)
 
     def _collect_plan(self) -> None:
         """The plan of the planning thread, once it is made (its errors raised here); one
         begun before the mission (re)started is dropped."""
-        if self._in_flight is None or not self._in_flight[0].done():
+        p = self._in_flight
+        if p is None or not p.future.done():
             return
-        future, job, uav, k, w0, epoch = self._in_flight
         self._in_flight = None
-        result = future.result()
-        if epoch == self._epoch:
-            self._install(job, result, uav, k, w0)
+        result = p.future.result()
+        if p.epoch == self._epoch:
+            self._install(p.job, result, p.uav, p.turn_factor, p.started_wall_s)
 
     def _install(self, job, result, uav, k: float, w0: float) -> None:
         """The plan flown from now: its first setpoint at once, and its row in the ledger."""

@@ -16,7 +16,7 @@ import pytest
 from test_daemon_loop import FakeLink, ScriptedVehicle
 
 from guidance.config import config_from_dict
-from guidance.daemon import Daemon, DaemonSettings
+from guidance.daemon import Daemon, DaemonSettings, PlanUnderWay
 from sim_vehicle.vehicle import SimWorld
 
 pytestmark = pytest.mark.scenario
@@ -114,10 +114,10 @@ def test_a_plan_begun_before_the_mission_restarted_is_dropped():
     job = d.ctl.prepare_plan(0.0, np.array([0.0, 0.0, 20.0, 0.0]))
     done: Future = Future()
     done.set_result(job.run())
-    d._in_flight = (done, job, job.belief.uav, 1.0, 0.0, d._epoch - 1)   # an earlier mission's
+    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, 0.0, d._epoch - 1)   # before
     d._collect_plan()
     assert d._in_flight is None and d.ctl.plan is None and d.plans == []
-    d._in_flight = (done, job, job.belief.uav, 1.0, 0.0, d._epoch)       # this mission's
+    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, 0.0, d._epoch)   # this one's
     d._collect_plan()
     assert d.ctl.plan is not None and d.ctl.plan.t_s == 0.0 and len(d.plans) == 1
     d.close()
