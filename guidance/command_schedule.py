@@ -4,9 +4,10 @@ The setpoint stream runs on a grid of ``period_s`` (10 Hz) anchored at each plan
 
 - a new plan's first setpoint goes out at once, stamped with its instant, or with the vehicle
   time it is ready at if that is later (``after_plan``); the grid then resumes at the first
-  tick of the plan's grid after that moment. If the last plan's setpoints went on past this
-  plan's instant (the daemon makes plans on a thread of its own), the first setpoint stands
-  for that next tick and the grid resumes one tick later: one setpoint a tick, still;
+  tick of the plan's grid after that moment. If the tick of the slot it is ready in already
+  went out (the last plan's setpoints went on while this one was made on the daemon's
+  planning thread), the first setpoint stands for the slot's next tick and the grid resumes
+  one tick later: one setpoint a tick, still;
 - after that, the latest tick at or before now (``tick_due``): a late service sends one
   setpoint for the newest tick, never a burst of stale ones; a tick at or after the next
   plan's instant waits for that plan;
@@ -48,10 +49,10 @@ class CommandSchedule:
         """A plan for ``t_plan_s`` is ready at vehicle time ``now_s``: the tick its first
         setpoint goes out at; the grid goes on from the plan's instant."""
         first = max(t_plan_s, now_s)
-        ticks = math.floor((first - t_plan_s) / self.period_s) + 1.0
-        if self.last_s is not None and self.last_s >= t_plan_s - EPS_S:
-            ticks += 1.0            # the last plan's stream went on: this one takes a tick
-        self.next_s = t_plan_s + self.period_s * ticks
+        ticks = math.floor((first - t_plan_s) / self.period_s)        # the slot ``first`` is in
+        if self.last_s is not None and self.last_s >= t_plan_s + self.period_s * ticks - EPS_S:
+            ticks += 1.0            # that slot's tick went out (the last plan's): take the next
+        self.next_s = t_plan_s + self.period_s * (ticks + 1.0)
         return first
 
     def tick_due(self, now_s: float, next_plan_s: float) -> float | None:

@@ -15,9 +15,11 @@ a NaN or out-of-range field drops the message and is counted), feed every stamp 
   tracks predicted to it; ``guidance.plan_ledger`` records it and how late it was. The plan
   is made on a thread of its own (``DaemonSettings.plan_in_thread``; the compiled kernels let
   go of the interpreter's lock) while the loop goes on receiving and streaming the last plan's
-  setpoints: a slow plan makes a late plan, never a gap in the setpoint stream that an
-  autopilot's offboard timeout would take for a lost companion. One plan at a time; a plan
-  begun before a reboot is dropped;
+  setpoints (up to the instant after the next one's: ``_stream_until_s``): a slow plan makes a
+  late plan, not a gap in the setpoint stream that an autopilot's offboard timeout would take
+  for a lost companion. One plan at a time; one begun before a reboot, or one whose next
+  instant passed unplanned (a telemetry silence), is dropped; one answering an instant before
+  the position was lost is kept for the warm start but not flown;
 - the freshness rule (``guidance.freshness``, limits ``daemon.*_max_age_s``): with no fresh
   position no plans and no commands, until the first plan made once one is fresh again;
 - SET_ATTITUDE_TARGET at 10 Hz of vehicle time on the plan's grid, and the speed and height
@@ -85,12 +87,20 @@ FLIGHT_EVERY_S = 0.5         # vehicle seconds between the record's flight sampl
 class PlanUnderWay(NamedTuple):
     """A plan on the planning thread: what ``Daemon._install`` needs once it is made."""
 
-    future: Future
+    future: Future               # of ``made(job)``
     job: object                  # guidance.controller.PlanJob
     uav: np.ndarray
     turn_factor: float
-    started_wall_s: float
+    wait_ms: float | None        # from the newest telemetry stamp to the plan's start
     epoch: int                   # the mission it was begun in
+
+
+def made(job, wall_clock) -> tuple:
+    """(the job's plan, the planner's time in ms on ``wall_clock``): on the loop or on the
+    planning thread."""
+    t0 = wall_clock()
+    result = job.run()
+    return result, (wall_clock() - t0) * 1e3
 
 
 class Daemon:
@@ -422,35 +432,38 @@ class Daemon:
         if ctl.wait_for(t_p):
             self.counters.plans_without_frame += 1
         height = self.vehicle.height_m(t_p)
-        w0 = self.wall()
+        last = self.time.rate.last
+        wait_ms = None if last is None else (self.wall() - last[0]) * 1e3
         job = ctl.prepare_plan(t_p, uav, height_m=height if height is not None
                                and height >= MIN_PLAN_HEIGHT_M else None, turn_factor=k,
                                wind_ne_m_s=wind, loiter_ne_m=self.desk.loiter_ne_m)
         if self._planning is None:
-            self._install(job, job.run(), uav, k, w0)
+            self._install(job, *made(job, self.wall), uav, k, wait_ms)
         else:
-            self._in_flight = PlanUnderWay(self._planning.submit(job.run), job, uav, k, w0,
-                                           self._epoch)
+            self._in_flight = PlanUnderWay(self._planning.submit(made, job, self.wall), job,
+                                           uav, k, wait_ms, self._epoch)
 
     def _collect_plan(self) -> None:
-        """The plan of the planning thread, once it is made (its errors raised here); one
-        begun before the mission (re)started is dropped."""
+        """The plan of the planning thread, once it is made (its errors raised here). Dropped:
+        one begun before the mission (re)started, and one whose next instant has passed
+        unplanned (telemetry was silent meanwhile: the schedule skipped on)."""
         p = self._in_flight
         if p is None or not p.future.done():
             return
         self._in_flight = None
-        result = p.future.result()
-        if p.epoch == self._epoch:
-            self._install(p.job, result, p.uav, p.turn_factor, p.started_wall_s)
+        result, ms = p.future.result()
+        if p.epoch == self._epoch and \
+                self.ctl.next_plan_s <= p.job.t_s + self.ctl.replan_s + 1e-9:
+            self._install(p.job, result, ms, p.uav, p.turn_factor, p.wait_ms)
 
-    def _install(self, job, result, uav, k: float, w0: float) -> None:
-        """The plan flown from now: its first setpoint at once, and its row in the ledger."""
+    def _install(self, job, result, ms: float, uav, k: float, wait_ms: float | None) -> None:
+        """The plan flown from now: its first setpoint at once (unless it answers an instant
+        from before the position was lost), and its row in the ledger."""
         plan = self.ctl.install_plan(job, result)
         w1 = self.wall()
-        self._send_command(self.schedule.after_plan(job.t_s, self.time.now(w1)))
-        last = self.time.rate.last
-        self.ledger.add(plan_row(plan, uav, k, w0, w1, None if last is None else last[0]),
-                        None, w1)
+        if plan.t_s > self._commands_from_s:
+            self._send_command(self.schedule.after_plan(job.t_s, self.time.now(w1)))
+        self.ledger.add(plan_row(plan, uav, k, ms, wait_ms), None, w1)
         self._finish_latencies()
 
     def _finish_latencies(self, final: bool = False) -> None:
@@ -461,10 +474,19 @@ class Daemon:
     def _command(self, now: float) -> None:
         if self.ctl.plan is None or self.ctl.plan.t_s <= self._commands_from_s:
             return
-        tau = self.schedule.tick_due(now, self.ctl.next_plan_s)
+        tau = self.schedule.tick_due(now, self._stream_until_s())
         if tau is not None:
             self._send_command(tau)
             self.schedule.ticked(tau)
+
+    def _stream_until_s(self) -> float:
+        """The instant the plan flown streams up to: the next plan's (on the loop, that plan
+        is made before the stream goes on), or on the planning thread the one after it (the
+        plan streams on while its successor is made, waits for the frame of its instant or
+        is dropped, but never in place of a later one: after a silence, none)."""
+        if self._planning is None:
+            return self.ctl.next_plan_s
+        return self.ctl.plan.t_s + 2.0 * self.ctl.replan_s
 
     def _send_command(self, tau: float) -> None:
         """The setpoint for command tick ``tau``; speed and height commands when due."""

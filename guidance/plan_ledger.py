@@ -16,12 +16,10 @@ from __future__ import annotations
 import numpy as np
 
 
-def plan_row(plan, uav, turn_factor: float, w0: float, w1: float,
-             last_stamp_wall_s: float | None) -> dict:
-    """The record of a plan (a ``guidance.controller.PlanStamp``) made from ``uav`` between
-    the wall times ``w0`` and ``w1``; ``wait_ms``: from the newest telemetry stamp to ``w0``."""
-    return {"t_s": plan.t_s, "ms": (w1 - w0) * 1e3,
-            "wait_ms": None if last_stamp_wall_s is None else (w0 - last_stamp_wall_s) * 1e3,
+def plan_row(plan, uav, turn_factor: float, ms: float, wait_ms: float | None) -> dict:
+    """The record of a plan (a ``guidance.controller.PlanStamp``) made from ``uav`` in ``ms``
+    (the planner's own time); ``wait_ms``: from the newest telemetry stamp to its start."""
+    return {"t_s": plan.t_s, "ms": ms, "wait_ms": wait_ms,
             "frames_per_step": plan.frames_per_step, "cost": float(plan.result.cost),
             "evals": int(plan.result.n_evals), "turn_factor": turn_factor,
             "uav": uav.tolist(), "controls": plan.controls.tolist()}

@@ -100,6 +100,12 @@ def test_a_plan_made_while_the_last_ones_stream_went_on_takes_the_next_tick():
     slots = np.floor(np.array(sent) / PERIOD + 1e-6)      # the tick each setpoint stands for
     slots[-1] += 1                                         # 4.234 for 4.3
     assert len(set(slots)) == len(slots) == 44
+    # ready in a slot whose tick has not gone out yet (4.3): it stands for that one
+    s.sent(4.234, 0.0)
+    s.ticked(4.4)
+    s.sent(4.4, 0.0)
+    assert s.after_plan(4.4, 4.4 + 0.15) == pytest.approx(4.55)   # the slot of 4.5, not sent
+    assert s.next_s == pytest.approx(4.6)
 
 
 def test_bank_slew_limits_the_change_per_second_and_only_when_asked():

@@ -49,12 +49,12 @@ class PacedClock:
 class SlowPlanner:
     """The real planner, after a sleep; the real-time spans of the sleeps are kept."""
 
-    def __init__(self, inner, naps: list):
-        self.inner, self.naps = inner, naps
+    def __init__(self, inner, naps: list, nap_s: float = SLOW_S):
+        self.inner, self.naps, self.nap_s = inner, naps, nap_s
 
     def plan(self, belief, warm_start=None):
         t0 = time.monotonic()
-        time.sleep(SLOW_S)
+        time.sleep(self.nap_s)
         self.naps.append((t0, time.monotonic()))
         return self.inner.plan(belief, warm_start)
 
@@ -107,17 +107,94 @@ def test_on_the_planning_thread_the_setpoints_go_on_while_a_plan_is_made():
         assert d.counters.commands_sent <= 10 * 14.0 + 5
 
 
-def test_a_plan_begun_before_the_mission_restarted_is_dropped():
+def test_a_plan_begun_before_the_mission_restarted_is_dropped_one_before_a_loss_is_silent():
     cfg = config_from_dict({"mode": "robust", "scenario": {"duration_s": 60.0}})
     d = Daemon(FakeLink(), cfg, SimWorld(cfg, 0).prior(), DaemonSettings(plan_in_thread=True))
+    sends: list = []
+    d._send_command = sends.append
     d.ctl.start(0.0)
     job = d.ctl.prepare_plan(0.0, np.array([0.0, 0.0, 20.0, 0.0]))
     done: Future = Future()
-    done.set_result(job.run())
-    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, 0.0, d._epoch - 1)   # before
+    done.set_result((job.run(), 5.0))
+    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, None, d._epoch - 1)  # before
     d._collect_plan()
     assert d._in_flight is None and d.ctl.plan is None and d.plans == []
-    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, 0.0, d._epoch)   # this one's
+    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, None, d._epoch)  # this one's
     d._collect_plan()
     assert d.ctl.plan is not None and d.ctl.plan.t_s == 0.0 and len(d.plans) == 1
+    assert d.plans[0]["ms"] == 5.0                     # the planner's time, from the thread
+    assert sends == [0.0]                               # its first setpoint, at its instant
+    d._commands_from_s = 0.5                            # the position was lost after it began
+    d._in_flight = PlanUnderWay(done, job, job.belief.uav, 1.0, None, d._epoch)
+    d._collect_plan()
+    assert len(d.plans) == 2 and sends == [0.0]         # kept (a warm start), not flown
     d.close()
+
+
+class GappyLink(FakeLink):
+    """A link that loses every message of the types in ``drop`` (all: ``ALL``)."""
+
+    ALL = "all"
+
+    def __init__(self):
+        super().__init__()
+        self.drop: set | str = set()
+
+    def recv(self, deadline_s):
+        while self.inbox:
+            msg = self.inbox.popleft()
+            if self.drop != self.ALL and msg.get_type() not in self.drop:
+                return msg
+        return None
+
+
+def test_on_the_planning_thread_no_setpoint_comes_from_a_stale_plan():
+    """Telemetry silent for 40 s, then the position alone lost for 20 s, with plans slow enough
+    to be under way across them: a plan's first setpoint goes out when it is made; every
+    later one comes from a plan at most two replanning periods before its tick (the one flown
+    while its successor is made), never an older one (after the silence); none comes from a
+    plan answering an instant before the position was lost."""
+    from test_daemon_loop import Clock
+
+    cfg = config_from_dict({"mode": "robust", "scenario": {"duration_s": 200.0}})
+    link, wall = GappyLink(), Clock()
+    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(plan_in_thread=True),
+               wall_clock=wall)
+    d.warm_up()
+    naps: list = []
+    planner_for = d.ctl.planner_for      # the fake wall runs ~80x: 20 ms are ~2 vehicle s
+    d.ctl.planner_for = lambda *a, **k: SlowPlanner(planner_for(*a, **k), naps, 0.02)
+    sent, installed = [], []
+    send, install = d._send_command, d.ctl.install_plan
+
+    def watched(tau):               # (tick, its plan's instant, first of that plan?, gate)
+        sent.append((tau, d.ctl.plan.t_s, bool(installed), d._commands_from_s))
+        installed.clear()
+        send(tau)
+
+    def installing(job, result):
+        installed.append(job.t_s)
+        return install(job, result)
+
+    d._send_command, d.ctl.install_plan = watched, installing
+    v = ScriptedVehicle(cfg, d, link, wall)
+    try:
+        v.fly(10.0)
+        link.drop = GappyLink.ALL
+        v.fly(40.0)
+        link.drop = set()
+        v.fly(10.0)
+        link.drop = {"LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"}
+        v.fly(20.0)
+        link.drop = set()
+        v.fly(15.0)
+    finally:
+        d.close()
+    r = d.ctl.replan_s
+    assert d.counters.stale_events >= 1
+    assert any(e["event"] == "position stale" for e in d.events)
+    assert len(sent) >= 20 and len(naps) >= 3     # it flew and planned (how much: the load)
+    for tau, plan_t, first, commands_from in sent:
+        assert tau >= plan_t - 1e-9 and plan_t > commands_from, (tau, plan_t, commands_from)
+        if not first:               # a plan's first setpoint goes when it is made, however late
+            assert tau < plan_t + 2 * r, (tau, plan_t)
