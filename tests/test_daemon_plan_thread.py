@@ -70,15 +70,22 @@ class StampedLink(FakeLink):
         return super().send(msg)
 
 
-def _fly(in_thread: bool, seconds: float = 14.0):
-    cfg = config_from_dict({"mode": "robust", "scenario": {"duration_s": 60.0}})
-    link, wall = StampedLink(), PacedClock()
+def _slowed(link, wall, in_thread: bool, duration_s: float, nap_s: float = SLOW_S):
+    """A warmed-up daemon of robust's mission whose plans each sleep ``nap_s`` first; the
+    config, and the naps' real-time spans."""
+    cfg = config_from_dict({"mode": "robust", "scenario": {"duration_s": duration_s}})
     d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(plan_in_thread=in_thread),
                wall_clock=wall)
     d.warm_up()
     naps: list = []
     planner_for = d.ctl.planner_for
-    d.ctl.planner_for = lambda *a, **k: SlowPlanner(planner_for(*a, **k), naps)
+    d.ctl.planner_for = lambda *a, **k: SlowPlanner(planner_for(*a, **k), naps, nap_s)
+    return d, cfg, naps
+
+
+def _fly(in_thread: bool, seconds: float = 14.0):
+    link, wall = StampedLink(), PacedClock()
+    d, cfg, naps = _slowed(link, wall, in_thread, 60.0)
     try:
         ScriptedVehicle(cfg, d, link, wall).fly(seconds)
         deadline = time.monotonic() + 5.0
@@ -156,14 +163,8 @@ def test_on_the_planning_thread_no_setpoint_comes_from_a_stale_plan():
     plan answering an instant before the position was lost."""
     from test_daemon_loop import Clock
 
-    cfg = config_from_dict({"mode": "robust", "scenario": {"duration_s": 200.0}})
     link, wall = GappyLink(), Clock()
-    d = Daemon(link, cfg, SimWorld(cfg, 0).prior(), DaemonSettings(plan_in_thread=True),
-               wall_clock=wall)
-    d.warm_up()
-    naps: list = []
-    planner_for = d.ctl.planner_for      # the fake wall runs ~80x: 20 ms are ~2 vehicle s
-    d.ctl.planner_for = lambda *a, **k: SlowPlanner(planner_for(*a, **k), naps, 0.02)
+    d, cfg, naps = _slowed(link, wall, True, 200.0, 0.02)   # fake wall ~80x: 20 ms ~ 2 s
     sent, installed = [], []
     send, install = d._send_command, d.ctl.install_plan
 

@@ -3,7 +3,12 @@ against the figures the code gave before the ring and the weighted rows came in 
 6da770f, run on this project's CI machine kind). ``lookahead`` at its defaults is held too,
 so that a change to it is made on purpose, with these figures updated in the same commit.
 A tolerance of 1e-12 relative leaves room for the last bit of a different BLAS, nothing more.
+Lookahead's two runs go elsewhere on an AMD CPU than on the Intel one the figures were taken
+on (numpy's and OpenBLAS's kernels are the CPU's; a last bit moves a chaotic run): there they
+are held to that machine's figures, the same with the code of sessions 11 and 12.
 """
+
+from pathlib import Path
 
 import pytest
 
@@ -22,9 +27,25 @@ BEFORE = [
 ]
 
 
+# the lookahead runs on an AMD EPYC (2026-12-17; 3d147be and 3d09df3 alike)
+ON_AMD = {
+    ('lookahead', 1, 500.0, 400.0, 4): (2.2820014372652992, 4.205929937890579),
+    ('lookahead', 2, 200.0, 400.0, 5): (2.608701802510861, 28.422555917637446),
+}
+
+
+def _amd() -> bool:
+    try:
+        return "AuthenticAMD" in Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+
+
 @pytest.mark.scenario
 @pytest.mark.parametrize("mode,n,alt,lambda2,seed,energy_wh,error_m", BEFORE)
 def test_a_mission_flies_as_it_did(mode, n, alt, lambda2, seed, energy_wh, error_m):
+    if _amd():
+        energy_wh, error_m = ON_AMD.get((mode, n, alt, lambda2, seed), (energy_wh, error_m))
     cfg = config_from_dict({"mode": mode, "scenario": {"n_targets": n, "altitude_m": alt,
                             "duration_s": 80.0}, "planner": {"lambda2": lambda2}})
     r = run_mission(cfg, seed)

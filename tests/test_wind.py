@@ -73,7 +73,10 @@ def test_still_air_run_mission_is_the_base_code_s(case, still):
                                                        "duration_s": 100.0, **still}})
     r = run_mission(cfg, seed, record=True)
     energy, error, observed, uav_end = BEFORE[case]
-    assert (r.energy_wh, r.error_m_mean, r.observed_pct) == (energy, error, observed)
+    assert (r.energy_wh, r.observed_pct) == (energy, observed)
+    # the mean of the errors to its last bits: numpy's sum takes the CPU's kernels (AMD EPYC:
+    # 12.778891429691397 for 12.778891429691392), as test_modes_unchanged allows
+    assert r.error_m_mean == pytest.approx(error, rel=1e-12)
     assert tuple(r.history["uav"][-1]) == uav_end
 
 
