@@ -20,7 +20,6 @@ import bridge  # imports nothing else: an entry point sets MAVLINK20 first
 from guidance.config import (
     MAX_DURATION_S,
     Config,
-    document_with_overrides,
     load_config,
 )
 
@@ -102,7 +101,7 @@ def configuration(args: argparse.Namespace, flag_keys: dict[str, str] | None = N
     that was given, checked like the file's own values."""
     given = {key: getattr(args, name) for name, key in (flag_keys or {}).items()
              if getattr(args, name) is not None}
-    return load_config(args.config, given) if args.config else document_with_overrides({}, given)
+    return load_config(args.config, given)
 
 
 def log_to_stderr(quiet: bool) -> None:

@@ -30,7 +30,6 @@ from guidance.config import (
     Config,
     ConfigError,
     config_key,
-    document_with_overrides,
     load_config,
 )
 
@@ -75,7 +74,7 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 def resolve_config(path: str | None, sets: list[str]) -> Config:
     """The configuration of a run: defaults, then ``--config FILE``, then ``--set`` items."""
     overrides = parse_overrides(sets or [])
-    return load_config(path, overrides) if path else document_with_overrides({}, overrides)
+    return load_config(path, overrides)
 
 
 # --------------------------------------------------------------------------- the parser

@@ -374,12 +374,12 @@ def config_from_dict(data: dict | None) -> Config:
     return _build(Config, data, "")
 
 
-def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Config:
-    """Read and check a YAML configuration file; every error of the file's own starts with its
-    path (``bad.yaml: scenario.altitude_m: must be > 0.0, got -5.0``). ``overrides`` (dotted
-    keys) are then written into the file's document (``document_with_overrides``), the file
-    read once."""
-    doc = read_yaml(path)                                # its errors name the file already
+def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> Config:
+    """Read and check a YAML configuration file (None: none, the defaults); every error of the
+    file's own starts with its path (``bad.yaml: scenario.altitude_m: must be > 0.0, got
+    -5.0``). ``overrides`` (dotted keys) are then written into the file's document
+    (``document_with_overrides``), the file read once."""
+    doc = read_yaml(path) if path else {}                # its errors name the file already
     try:
         cfg = config_from_dict(doc)
     except ConfigError as exc:

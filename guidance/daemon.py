@@ -60,7 +60,7 @@ import numpy as np
 from bridge import codec, fields, profiles
 from guidance import daemon_record
 from guidance.command_schedule import CommandSchedule
-from guidance.controller import GuidanceController
+from guidance.controller import GuidanceController, PlanJob
 from guidance.daemon_operator import Desk
 from guidance.daemon_settings import DaemonCounters, DaemonSettings
 from guidance.frame_intake import FrameGate, FrameIntake, pose_at
@@ -88,14 +88,14 @@ class PlanUnderWay(NamedTuple):
     """A plan on the planning thread: what ``Daemon._install`` needs once it is made."""
 
     future: Future               # of ``made(job)``
-    job: object                  # guidance.controller.PlanJob
+    job: PlanJob
     uav: np.ndarray
     turn_factor: float
     wait_ms: float | None        # from the newest telemetry stamp to the plan's start
     epoch: int                   # the mission it was begun in
 
 
-def made(job, wall_clock) -> tuple:
+def made(job: PlanJob, wall_clock) -> tuple:
     """(the job's plan, the planner's time in ms on ``wall_clock``): on the loop or on the
     planning thread."""
     t0 = wall_clock()
@@ -456,7 +456,8 @@ class Daemon:
                 self.ctl.next_plan_s <= p.job.t_s + self.ctl.replan_s + 1e-9:
             self._install(p.job, result, ms, p.uav, p.turn_factor, p.wait_ms)
 
-    def _install(self, job, result, ms: float, uav, k: float, wait_ms: float | None) -> None:
+    def _install(self, job: PlanJob, result, ms: float, uav, k: float,
+                 wait_ms: float | None) -> None:
         """The plan flown from now: its first setpoint at once (unless it answers an instant
         from before the position was lost), and its row in the ledger."""
         plan = self.ctl.install_plan(job, result)
