@@ -153,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="re-render an experiment's tables and figures")
     r.add_argument("db", metavar="DB")
     r.add_argument("dir", type=argtypes.output_dir, metavar="DIR")
+    r.add_argument("--sweep", metavar="FILE",
+                   help="only this sweep file's configurations, seeds below its runs (a "
+                        "database that holds several sweeps)")
     return p
 
 

@@ -369,3 +369,43 @@ def test_the_wind_sweep_is_laid_out_against_wind_speed(tmp_path):
     assert {(c["wind_speed_m_s"], c["wind_aware"]) for c in doc["wind"]} == \
         {(w, a) for w in (0.0, 4.0, 8.0, 12.0) for a in (True, False)}
     assert (out / "wind_error_energy.png").stat().st_size > 10_000
+
+
+@pytest.mark.scenario
+def test_a_sweep_files_part_of_a_database(rendered, tmp_path, capsys):
+    """``guidance report DB DIR --sweep FILE``: only FILE's configurations, and of them only
+    the seeds below its runs; the numbers are those of the raw rows so selected."""
+    db, _ = rendered
+    part = {"name": "report-part", "runs": 2,
+            "base": {"mode": "robust", "scenario": {"duration_s": 24.0}},
+            "axes": {"scenario.altitude_m": [500, 1000]},
+            "grids": [{"planner.lambda2": [0, 20]}, {"planner.lambda2": [7]}]}  # 1:7 never ran
+    file = tmp_path / "part.yaml"
+    file.write_text(json.dumps(part))                  # YAML reads JSON
+    out = tmp_path / "part"
+    assert cli_main(["report", str(db), str(out), "--sweep", str(file)]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    want = {c.hash for c in load_sweep(file).configs if c.cfg.planner.lambda2 != 7.0}
+    assert {c["config_hash"] for c in doc["configs"]} == want and len(want) == 4
+    raw = [r for r in _raw(db) if r["seed"] < 2]
+    for c in doc["configs"]:
+        rows = [r for r in raw if r["config_hash"] == c["config_hash"]]
+        assert c["runs"] == len(rows) == 2
+        assert c["energy_wh"][0] == pytest.approx(np.mean([r["energy_wh"] for r in rows]),
+                                                  rel=1e-12)
+    md = (out / "README.md").read_text()
+    assert "(report-part: 6 configurations x seeds 0-1, 8 of its 12 runs present)" in md
+    assert "8 runs of 4 configurations" in md
+    capsys.readouterr()
+
+    # a sweep none of whose configurations ran, a missing file: one line each, nothing made
+    none = tmp_path / "none.yaml"
+    none.write_text(json.dumps(dict(part, grids=[{"planner.lambda2": [7]}])))
+    assert cli_main(["report", str(db), str(tmp_path / "n"), "--sweep", str(none)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no runs of" in err and "none.yaml" in err
+    assert not (tmp_path / "n").exists()
+    assert cli_main(["report", str(db), str(tmp_path / "n"), "--sweep",
+                     str(tmp_path / "missing.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing.yaml" in err and "Traceback" not in err

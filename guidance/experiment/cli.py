@@ -112,8 +112,9 @@ def cmd_report(args) -> int:
     from guidance.experiment.report import render_report
 
     try:
+        sweep = load_sweep(args.sweep) if getattr(args, "sweep", None) else None
         with Store.open(args.db, readonly=True) as store:
-            index = render_report(store, args.dir)
+            index = render_report(store, args.dir, sweep=sweep)
     except ExperimentError as exc:
         print(f"guidance report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -140,6 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("report", help="render a database's tables and figures")
     r.add_argument("db", metavar="DB")
     r.add_argument("dir", type=argtypes.output_dir, metavar="DIR")
+    r.add_argument("--sweep", metavar="FILE",
+                   help="only this sweep file's configurations, seeds below its runs (a "
+                        "database that holds several sweeps)")
     return p
 
 

@@ -15,7 +15,7 @@ from guidance.argtypes import json_safe
 from guidance.experiment.figures import render_figures
 from guidance.experiment.stats import prop_ci
 from guidance.experiment.store import Store
-from guidance.experiment.sweep import ExperimentError
+from guidance.experiment.sweep import ExperimentError, Sweep
 from guidance.experiment.tables import (
     BASELINE_NAMES,
     METRICS,
@@ -284,25 +284,42 @@ def summary_document(families: list[Family], studies: list | None = None) -> dic
     return doc
 
 
-def render_report(store: Store, outdir: str | Path, figures: bool = True) -> Path:
-    """Render the report of everything in ``store`` into ``outdir``; returns README.md's path."""
+def render_report(store: Store, outdir: str | Path, figures: bool = True,
+                  sweep: Sweep | None = None) -> Path:
+    """Render the report of everything in ``store`` into ``outdir``, or of ``sweep``'s part
+    of it (its configurations, seeds below its ``runs``); returns README.md's path."""
+    selection = None
+    if sweep is not None:
+        selection = {c.hash for c in sweep.configs}
+        selected_runs = store.count(sorted(selection), sweep.runs)
+        if selected_runs == 0:
+            raise ExperimentError(f"{store.path}: no runs of {sweep.path}'s configurations "
+                                  "in the database yet")
     out = Path(outdir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ExperimentError(f"{outdir}: cannot create the report directory "
                               f"({exc.strerror})") from None
-    families = load_entries(store)
+    families = load_entries(store, selection, sweep.runs if sweep else None)
     if not families:
         raise ExperimentError(f"{store.path}: no runs in the database yet")
     n_rows = sum(e.summary.runs for f in families for e in f.entries)
     n_cfg = sum(len(f.entries) for f in families)
+    source = f"`{store.path}`"
+    if sweep is not None:
+        source += (f", the part of it that is `{sweep.path}` ({sweep.name}: "
+                   f"{len(sweep.configs)} configurations x seeds 0-{sweep.runs - 1}, "
+                   f"{n_rows} of its {sweep.n_runs} runs present)")
     doc = ["# Experiment report", "",
-           f"Rendered from `{store.path}`: {n_rows} runs of {n_cfg} configurations. "
+           f"Rendered from {source}: {n_rows} runs of {n_cfg} configurations. "
            "Every table and figure below is computed from the database's raw rows "
            "(`summary.json` holds the same numbers); intervals are 95%: Student-t for means, "
            "order statistics for medians, Wilson for percentages of runs.", "",
            "## Sweeps in this database", "", sweeps_section(store), ""]
+    if sweep is not None:
+        doc += ["A configuration's rows are shared by every sweep that lists it, so the rows "
+                "of this part may come from any of these invocations.", ""]
     notes = []
     studies, paper_form = wind_studies(families)
     for fam in paper_form:

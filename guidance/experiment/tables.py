@@ -131,10 +131,17 @@ def _planner_order(planner: str) -> tuple:
     return (names.index(planner), "") if planner in names else (len(names), planner)
 
 
-def load_entries(store: Store) -> list[Family]:
+def load_entries(store: Store, hashes: set[str] | None = None,
+                 max_seed: int | None = None) -> list[Family]:
+    """The database's configurations as families of entries; ``hashes`` (None: all) and
+    ``max_seed`` (rows of seeds below it; None: all) select a sweep's part of it."""
     fams: dict[str, Family] = {}
     for c in store.configs():
-        rows = store.rows(c["hash"])
+        if hashes is not None and c["hash"] not in hashes:
+            continue
+        rows = store.rows(c["hash"], max_seed)
+        if not rows:
+            continue
         e = Entry(c["hash"], c["mode"], c["planner"], c["n_targets"], c["altitude_m"],
                   c["lambda1"], c["lambda2"], c["config"], rows, summarise(rows))
         key = _family_key(c["config"])
