@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import platform
 import sqlite3
+import subprocess
+import sys
 
 import pytest
 
@@ -118,3 +122,15 @@ def test_database_from_before_the_code_column_is_upgraded(tmp_path):
     with Store.open(db) as st:
         st.add_sweep(_sweep(), "again", "test")
         assert st.sweeps()[0]["code"]
+
+
+@pytest.mark.unit
+@pytest.mark.skipif(platform.machine() != "x86_64", reason="OpenBLAS's x86 kernel names")
+def test_the_machine_line_names_the_blas_kernels_openblas_picked():
+    """A sweep's machine line says which kernels numpy's OpenBLAS runs (its rows change with
+    them): OpenBLAS itself is the oracle, told to take Nehalem's by OPENBLAS_CORETYPE."""
+    code = "from guidance.experiment.store import machine_description as m; print(m())"
+    line = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, env=dict(os.environ, OPENBLAS_CORETYPE="Nehalem"),
+                          timeout=120).stdout.strip()
+    assert line.endswith(" Nehalem") and "openblas " in line and "logical cores" in line

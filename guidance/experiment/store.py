@@ -62,7 +62,7 @@ PRAGMA user_version = {SCHEMA_VERSION};
 
 
 def machine_description() -> str:
-    """One line about this machine: CPU model, cores, OS and Python."""
+    """One line about this machine: CPU model, cores, OS, Python and the BLAS kernels."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -71,8 +71,27 @@ def machine_description() -> str:
                 break
     except OSError:
         pass
+    blas = blas_description()
     return (f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} "
-            f"{platform.release()}, Python {platform.python_version()}")
+            f"{platform.release()}, Python {platform.python_version()}"
+            + (f", {blas}" if blas else ""))
+
+
+def blas_description() -> str:
+    """numpy's BLAS and the kernels it picked for this CPU (``threadpoolctl``), e.g.
+    ``openblas 0.3.31 Haswell``: OpenBLAS picks its kernels by the CPU unless
+    ``OPENBLAS_CORETYPE`` pins them, and a run's rows change with them (README, "Results")."""
+    import numpy  # noqa: F401  (loaded, so that its BLAS is among the libraries listed)
+    from threadpoolctl import threadpool_info
+
+    found = []
+    for lib in threadpool_info():
+        if lib.get("user_api") == "blas":
+            text = " ".join(str(lib[k]) for k in ("internal_api", "version", "architecture")
+                            if lib.get(k))
+            if text not in found:
+                found.append(text)
+    return "; ".join(found)
 
 
 def code_version() -> str:
