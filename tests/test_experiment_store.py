@@ -130,7 +130,12 @@ def test_the_machine_line_names_the_blas_kernels_openblas_picked():
     """A sweep's machine line says which kernels numpy's OpenBLAS runs (its rows change with
     them): OpenBLAS itself is the oracle, told to take Nehalem's by OPENBLAS_CORETYPE."""
     code = "from guidance.experiment.store import machine_description as m; print(m())"
+    from threadpoolctl import threadpool_info
+    if not any(lib.get("internal_api") == "openblas" for lib in threadpool_info()):
+        pytest.skip("numpy's BLAS here is not OpenBLAS")
     line = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True, env=dict(os.environ, OPENBLAS_CORETYPE="Nehalem"),
                           timeout=120).stdout.strip()
-    assert line.endswith(" Nehalem") and "openblas " in line and "logical cores" in line
+    blas = line.split("Python ", 1)[1].split(", ", 1)[1].split("; ")
+    assert len(blas) == 2                                   # numpy's copy and scipy's
+    assert all(b.startswith("openblas ") and b.endswith(" Nehalem") for b in blas), line

@@ -393,6 +393,10 @@ def test_a_sweep_files_part_of_a_database(rendered, tmp_path, capsys):
         assert c["runs"] == len(rows) == 2
         assert c["energy_wh"][0] == pytest.approx(np.mean([r["energy_wh"] for r in rows]),
                                                   rel=1e-12)
+        assert c["error_m_median"][0] == pytest.approx(
+            np.median([r["error_m_mean"] for r in rows]), rel=1e-12)
+        assert c["lost_at_end_pct"][0] == pytest.approx(
+            100.0 * np.mean([r["lost_at_end"] for r in rows]), rel=1e-12)
     md = (out / "README.md").read_text()
     assert "(report-part: 6 configurations x seeds 0-1, 8 of its 12 runs present)" in md
     assert "8 runs of 4 configurations" in md
@@ -409,3 +413,4 @@ def test_a_sweep_files_part_of_a_database(rendered, tmp_path, capsys):
                      str(tmp_path / "missing.yaml")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "missing.yaml" in err and "Traceback" not in err
+    assert not (tmp_path / "n").exists()

@@ -78,14 +78,19 @@ def machine_description() -> str:
 
 
 def blas_description() -> str:
-    """numpy's BLAS and the kernels it picked for this CPU (``threadpoolctl``), e.g.
-    ``openblas 0.3.31 Haswell``: OpenBLAS picks its kernels by the CPU unless
-    ``OPENBLAS_CORETYPE`` pins them, and a run's rows change with them (README, "Results")."""
-    import numpy  # noqa: F401  (loaded, so that its BLAS is among the libraries listed)
-    from threadpoolctl import threadpool_info
-
+    """numpy's and scipy's BLAS and the kernels each picked for this CPU (``threadpoolctl``),
+    e.g. ``openblas 0.3.31.188.0 Haswell; openblas 0.3.30 Haswell``: OpenBLAS picks its
+    kernels by the CPU unless ``OPENBLAS_CORETYPE`` pins them, and a run's rows change with
+    them (README, "Results"). Only a description: "" when it cannot be had."""
+    try:
+        import numpy  # noqa: F401  (both loaded, so that the line does not depend on what
+        import scipy.linalg  # noqa: F401  the caller happened to import before)
+        from threadpoolctl import threadpool_info
+        libs = threadpool_info()
+    except Exception:             # an old install without threadpoolctl, a BLAS it cannot ask
+        return ""
     found = []
-    for lib in threadpool_info():
+    for lib in libs:
         if lib.get("user_api") == "blas":
             text = " ".join(str(lib[k]) for k in ("internal_api", "version", "architecture")
                             if lib.get(k))
