@@ -2,7 +2,7 @@
 
 ``cmd_experiment(args)`` and ``cmd_report(args)`` take the argparse namespaces of
 ``guidance.cli`` (attributes ``file, runs, workers, scheduler, db, report, json`` and
-``db, dir``) and return the exit code: 0 done, 1 some runs failed, 2 bad input (one line on
+``db, dir, sweep``) and return the exit code: 0 done, 1 some runs failed, 2 bad input (one line on
 standard error naming it), 130 interrupted (every finished run kept; rerun to resume).
 Also runnable alone: ``python -m guidance.experiment experiment FILE ...``.
 """
@@ -112,7 +112,7 @@ def cmd_report(args) -> int:
     from guidance.experiment.report import render_report
 
     try:
-        sweep = load_sweep(args.sweep) if getattr(args, "sweep", None) else None
+        sweep = load_sweep(args.sweep) if args.sweep else None
         with Store.open(args.db, readonly=True) as store:
             index = render_report(store, args.dir, sweep=sweep)
     except ExperimentError as exc:

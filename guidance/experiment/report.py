@@ -288,11 +288,13 @@ def render_report(store: Store, outdir: str | Path, figures: bool = True,
                   sweep: Sweep | None = None) -> Path:
     """Render the report of everything in ``store`` into ``outdir``, or of ``sweep``'s part
     of it (its configurations, seeds below its ``runs``); returns README.md's path."""
-    selection = None
-    if sweep is not None:
-        selection = {c.hash for c in sweep.configs}
-        selected_runs = store.count(sorted(selection), sweep.runs)
-        if selected_runs == 0:
+    if sweep is None:
+        families = load_entries(store)
+        if not families:
+            raise ExperimentError(f"{store.path}: no runs in the database yet")
+    else:
+        families = load_entries(store, {c.hash for c in sweep.configs}, sweep.runs)
+        if not families:
             raise ExperimentError(f"{store.path}: no runs of {sweep.path}'s configurations "
                                   "in the database yet")
     out = Path(outdir)
@@ -301,9 +303,6 @@ def render_report(store: Store, outdir: str | Path, figures: bool = True,
     except OSError as exc:
         raise ExperimentError(f"{outdir}: cannot create the report directory "
                               f"({exc.strerror})") from None
-    families = load_entries(store, selection, sweep.runs if sweep else None)
-    if not families:
-        raise ExperimentError(f"{store.path}: no runs in the database yet")
     n_rows = sum(e.summary.runs for f in families for e in f.entries)
     n_cfg = sum(len(f.entries) for f in families)
     source = f"`{store.path}`"
